@@ -1,0 +1,1 @@
+"""uuv-env: formation control of underwater vehicles under acoustic delay (PettingZoo/Gymnasium)."""

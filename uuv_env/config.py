@@ -1,0 +1,230 @@
+"""Environment configuration: one frozen, validated dataclass, with derived values as properties.
+
+Every field can be overridden through ``make_env(scenario, **overrides)``; an unknown key raises a
+``ValueError`` listing the known ones. Invalid values raise ``ValueError`` at construction naming
+the field, the value and the allowed range (``../shared/TESTING.md``, bad-input table).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields, replace
+from typing import Any
+
+import numpy as np
+
+from .dynamics import PRESETS, VehicleParams
+
+__all__ = ["EnvConfig", "DELAY_MODELS", "TOPOLOGIES", "ACTION_MODES", "RENDER_MODES", "OBS_FRAMES"]
+
+DELAY_MODELS = ("none", "constant", "uniform", "acoustic")
+TOPOLOGIES = ("complete", "ring", "leader_follower", "range", "given")
+ACTION_MODES = ("thrust", "accel")
+RENDER_MODES = (None, "rgb_array", "human")
+OBS_FRAMES = ("body", "world")
+
+
+def _bad(name: str, value: Any, expected: str) -> ValueError:
+    return ValueError(f"EnvConfig.{name}={value!r}: expected {expected}")
+
+
+def _finite(name: str, value: Any, lo: float = -math.inf, hi: float = math.inf,
+            lo_open: bool = False) -> None:
+    ok = isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool)
+    if not ok or not math.isfinite(float(value)):
+        raise _bad(name, value, "a finite number")
+    v = float(value)
+    if v < lo or v > hi or (lo_open and v == lo):
+        left = "(" if lo_open else "["
+        raise _bad(name, value, f"a value in {left}{lo}, {hi}]")
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """All parameters of one environment instance.
+
+    Attributes are grouped as: episode and time, vehicle, actions, communication, task and
+    events, reward weights, metrics, observations, rendering. Units are SI (m, s, rad, N).
+    """
+
+    # --- episode and time -------------------------------------------------------------------
+    scenario: str = "keep-v0"
+    num_vehicles: int = 9
+    max_cycles: int = 600
+    dt: float = 0.05  # physics (RK4) step, s
+    control_period: float = 0.1  # one env step, s; a whole multiple of dt
+    # --- vehicle ------------------------------------------------------------------------------
+    vehicle: VehicleParams | str = "default"
+    # --- actions ------------------------------------------------------------------------------
+    action_mode: str = "thrust"  # "thrust": (tau_u, tau_r) scaled; "accel": hand-point acceleration
+    accel_max: float = 1.0  # m/s^2 of the hand point at action magnitude 1 (accel mode)
+    hand_length: float = 1.0  # m, distance of the feedback-linearised hand point ahead of the centre
+    # --- communication ------------------------------------------------------------------------
+    delay: str | float = "uniform"  # a model name, or a number of seconds = constant delay
+    delay_time: float = 0.3  # constant: tau; uniform: tau_max; acoustic: fixed latency (s)
+    delay_jitter: float = 0.0  # acoustic: extra uniform delay in [0, jitter] per message (s)
+    sound_speed: float = 1500.0  # m/s (seawater 1450-1540)
+    acoustic_max_range: float = 1500.0  # m, range beyond which the acoustic delay stops growing
+    packet_loss: float = 0.0  # probability that a message is lost
+    topology: str = "complete"
+    adjacency: tuple[tuple[float, ...], ...] | None = None  # for topology="given"
+    comm_range: float = 200.0  # m, for topology="range"
+    pinned: tuple[int, ...] | str = "all"  # vehicles that know the reference ("all" or indices)
+    # --- environment --------------------------------------------------------------------------
+    current: tuple[float, float] = (0.0, 0.0)  # constant ocean current, world frame, m/s
+    current_amplitude: float = 0.0  # m/s, slow sinusoidal variation of the current speed
+    current_period: float = 120.0  # s
+    # --- task and events ----------------------------------------------------------------------
+    planner: Any = "exact"  # planner name or a Planner instance (uuv_env.planning)
+    cost: str = "distance"  # assignment cost: "distance" (paper) or "squared" (CAPT)
+    # --- reward weights -----------------------------------------------------------------------
+    w_slot: float = 0.1  # per metre of own slot error
+    w_effort: float = 0.01  # per unit of squared normalised action
+    w_collision: float = 10.0  # per collision this step
+    w_formed: float = 0.0  # bonus while the formation is formed
+    # --- metrics ------------------------------------------------------------------------------
+    collision_distance: float = 1.6  # m, vehicle-vehicle distance counted as a collision
+    formed_threshold: float = 1.0  # m RMS formation error below which the formation is formed
+    # --- observations -------------------------------------------------------------------------
+    obs_frame: str = "body"
+    num_obstacles_obs: int = 3
+    obs_position_limit: float = 500.0  # m, relative positions are clipped to +-this
+    obs_velocity_limit: float = 10.0  # m/s
+    obs_age_limit: float = 60.0  # s
+    # --- rendering ----------------------------------------------------------------------------
+    render_mode: str | None = None
+    render_size: int = 640
+    trail_length: int = 200
+    seed_offset: int = field(default=0, repr=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scenario, str):
+            raise _bad("scenario", self.scenario, "a scenario name (str)")
+        if not isinstance(self.num_vehicles, (int, np.integer)) or isinstance(self.num_vehicles, bool) \
+                or self.num_vehicles < 2:
+            raise _bad("num_vehicles", self.num_vehicles, "an integer >= 2")
+        if not isinstance(self.max_cycles, (int, np.integer)) or self.max_cycles < 1:
+            raise _bad("max_cycles", self.max_cycles, "an integer >= 1")
+        _finite("dt", self.dt, 0.0, 10.0, lo_open=True)
+        _finite("control_period", self.control_period, 0.0, 60.0, lo_open=True)
+        ratio = self.control_period / self.dt
+        if abs(ratio - round(ratio)) > 1e-9 * max(1.0, ratio) or round(ratio) < 1:
+            raise _bad("control_period", self.control_period,
+                       f"a whole multiple of dt={self.dt} (ratio is {ratio:.6g})")
+        if isinstance(self.vehicle, str):
+            if self.vehicle not in PRESETS:
+                raise _bad("vehicle", self.vehicle, f"a VehicleParams or one of {sorted(PRESETS)}")
+        elif not isinstance(self.vehicle, VehicleParams):
+            raise _bad("vehicle", self.vehicle, "a VehicleParams or a preset name")
+        if self.action_mode not in ACTION_MODES:
+            raise _bad("action_mode", self.action_mode, f"one of {ACTION_MODES}")
+        _finite("accel_max", self.accel_max, 0.0, 100.0, lo_open=True)
+        _finite("hand_length", self.hand_length, 0.0, 100.0, lo_open=True)
+        if isinstance(self.delay, str):
+            if self.delay not in DELAY_MODELS:
+                raise _bad("delay", self.delay, f"one of {DELAY_MODELS} or a number of seconds")
+        else:
+            _finite("delay", self.delay, 0.0, 600.0)
+        _finite("delay_time", self.delay_time, 0.0, 600.0)
+        _finite("delay_jitter", self.delay_jitter, 0.0, 600.0)
+        _finite("sound_speed", self.sound_speed, 0.0, 1e5, lo_open=True)
+        _finite("acoustic_max_range", self.acoustic_max_range, 0.0, 1e6, lo_open=True)
+        _finite("packet_loss", self.packet_loss, 0.0, 1.0)
+        if self.topology not in TOPOLOGIES:
+            raise _bad("topology", self.topology, f"one of {TOPOLOGIES}")
+        if self.topology == "given":
+            a = np.asarray(self.adjacency, dtype=float) if self.adjacency is not None else None
+            n = self.num_vehicles
+            if a is None or a.shape != (n, n) or not np.all(np.isfinite(a)) or np.any(a < 0):
+                raise _bad("adjacency", self.adjacency,
+                           f"a non-negative finite {n}x{n} matrix for topology='given'")
+        _finite("comm_range", self.comm_range, 0.0, 1e6, lo_open=True)
+        if isinstance(self.pinned, str):
+            if self.pinned != "all":
+                raise _bad("pinned", self.pinned, "'all' or a tuple of vehicle indices")
+        else:
+            idx = tuple(self.pinned)
+            if any(not isinstance(i, (int, np.integer)) or not 0 <= i < self.num_vehicles for i in idx):
+                raise _bad("pinned", self.pinned, f"indices in [0, {self.num_vehicles - 1}]")
+        if len(tuple(self.current)) != 2:
+            raise _bad("current", self.current, "a pair (cx, cy) in m/s")
+        for i, c in enumerate(self.current):
+            _finite(f"current[{i}]", c, -10.0, 10.0)
+        _finite("current_amplitude", self.current_amplitude, 0.0, 10.0)
+        _finite("current_period", self.current_period, 0.0, 1e6, lo_open=True)
+        if self.cost not in ("distance", "squared"):
+            raise _bad("cost", self.cost, "'distance' or 'squared'")
+        for name in ("w_slot", "w_effort", "w_collision", "w_formed"):
+            _finite(name, getattr(self, name), 0.0, 1e6)
+        _finite("collision_distance", self.collision_distance, 0.0, 1e3)
+        _finite("formed_threshold", self.formed_threshold, 0.0, 1e3, lo_open=True)
+        if self.obs_frame not in OBS_FRAMES:
+            raise _bad("obs_frame", self.obs_frame, f"one of {OBS_FRAMES}")
+        if not isinstance(self.num_obstacles_obs, (int, np.integer)) or not 0 <= self.num_obstacles_obs <= 64:
+            raise _bad("num_obstacles_obs", self.num_obstacles_obs, "an integer in [0, 64]")
+        for name in ("obs_position_limit", "obs_velocity_limit", "obs_age_limit"):
+            _finite(name, getattr(self, name), 0.0, 1e7, lo_open=True)
+        if self.render_mode not in RENDER_MODES:
+            raise _bad("render_mode", self.render_mode, f"one of {RENDER_MODES}")
+        if not isinstance(self.render_size, (int, np.integer)) or not 64 <= self.render_size <= 4096:
+            raise _bad("render_size", self.render_size, "an integer in [64, 4096]")
+        if not isinstance(self.trail_length, (int, np.integer)) or self.trail_length < 0:
+            raise _bad("trail_length", self.trail_length, "an integer >= 0")
+
+    # --- derived values ---------------------------------------------------------------------
+    @property
+    def params(self) -> VehicleParams:
+        """The vehicle parameters (a preset resolved by name)."""
+        return PRESETS[self.vehicle] if isinstance(self.vehicle, str) else self.vehicle
+
+    @property
+    def substeps(self) -> int:
+        """RK4 steps per env step: ``control_period / dt``."""
+        return int(round(self.control_period / self.dt))
+
+    @property
+    def delay_model(self) -> str:
+        """The delay model name (a numeric ``delay`` means ``"constant"``)."""
+        return self.delay if isinstance(self.delay, str) else "constant"
+
+    @property
+    def delay_seconds(self) -> float:
+        """The delay parameter of the model in seconds (tau, tau_max or latency)."""
+        return self.delay_time if isinstance(self.delay, str) else float(self.delay)
+
+    @property
+    def max_delay(self) -> float:
+        """Largest delay any message can have under the configured model (s)."""
+        model, tau = self.delay_model, self.delay_seconds
+        if model == "none":
+            return 0.0
+        if model in ("constant", "uniform"):
+            return tau
+        return tau + self.delay_jitter + self.acoustic_max_range / self.sound_speed
+
+    @property
+    def delay_steps_max(self) -> int:
+        """Largest delay in control steps (delays are rounded up to whole control periods)."""
+        return int(math.ceil(self.max_delay / self.control_period - 1e-9))
+
+    @property
+    def pinned_indices(self) -> tuple[int, ...]:
+        """Indices of the vehicles pinned to the reference."""
+        if isinstance(self.pinned, str):
+            return tuple(range(self.num_vehicles))
+        return tuple(int(i) for i in self.pinned)
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        """Names of every configurable field."""
+        return [f.name for f in fields(cls) if f.name != "seed_offset"]
+
+    def with_overrides(self, **overrides: Any) -> "EnvConfig":
+        """A copy with ``overrides`` applied; an unknown key raises ValueError listing known keys."""
+        known = set(self.field_names())
+        unknown = sorted(set(overrides) - known)
+        if unknown:
+            raise ValueError(
+                f"unknown config key(s) {unknown}; known keys are: {', '.join(sorted(known))}"
+            )
+        return replace(self, **overrides)

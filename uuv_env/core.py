@@ -1,0 +1,405 @@
+"""The batched simulator: B environments x N vehicles, numpy only.
+
+This module wires the stages (dynamics, comms, planning, metrics, observations) and imports
+neither PettingZoo nor Stable-Baselines3. ``UUVFormationEnv`` (PettingZoo) is its B = 1 adapter
+and ``UUVVecEnv`` (SB3) its B x N adapter, so the two cannot drift apart.
+
+One step (``Core.step``), DESIGN.md:
+  1. check and scale actions (NaN/inf -> ValueError, nothing enters the state; finite values
+     outside [-1, 1] are clipped = actuator saturation);
+  2. dynamics: ``substeps`` RK4 steps of ``dt`` (non-finite result -> that environment ends);
+  3. events: reform trigger -> the planner assigns slots from what the leader knows;
+  4. comms: broadcast, delay, loss, receive;
+  5. metrics, reward terms, observations (fresh float32 arrays);
+  6. truncation at exactly ``max_cycles`` steps.
+
+Episode data live in ``CoreState`` (arrays with a leading batch axis); the ``Core`` object holds
+configuration, caches and the per-environment random generators.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import comms
+from .config import EnvConfig
+from .dynamics import hand_point_thrust, rk4
+from .metrics import Metrics, new_metrics, update_metrics
+from .observations import ObservationLayout
+from .planning import make_planner
+from .rng import spawn_streams, stream_key
+from .scenarios import Scenario, get_scenario
+
+__all__ = ["Core", "CoreState", "StepResult"]
+
+_MSG = len(comms.MESSAGE_FIELDS)
+
+
+@dataclass
+class CoreState:
+    """Arrays of one batch of episodes (leading axis B)."""
+
+    phys: np.ndarray  # (6, B, N) x, y, psi, u, v, r
+    step: np.ndarray  # (B,) int64 control steps taken
+    episode: np.ndarray  # (B,) int64 episodes started (feeds the counter-based RNG)
+    comm_key: np.ndarray  # (B,) uint64
+    history: np.ndarray  # (depth, B, N, M) broadcast ring buffer
+    known: np.ndarray  # (B, N, N, M) message receiver i holds of sender j
+    held: np.ndarray  # (B, N, N) int64 send step of the held message
+    link: np.ndarray  # (B, N, N) current adjacency a_ij
+    delta: np.ndarray  # (B, N, 2) target slot of each vehicle, formation frame
+    group: np.ndarray  # (B, N) int sub-formation of each vehicle
+    reform_index: np.ndarray  # (B,) int next reform event
+    current_phase: np.ndarray  # (B, 2) direction and phase of the varying current
+    last_action: np.ndarray  # (B, N, 2)
+    done: np.ndarray  # (B,) bool episode over (terminated or truncated)
+    metrics: Metrics
+
+
+@dataclass
+class StepResult:
+    """What ``Core.step`` returns (arrays are fresh)."""
+
+    obs: np.ndarray  # (B, N, obs) float32
+    reward: np.ndarray  # (B, N) float64
+    terms: dict[str, np.ndarray]  # name -> (B, N) reward term
+    terminated: np.ndarray  # (B,) bool
+    truncated: np.ndarray  # (B,) bool
+    reason: list[str]  # per env: "" or why it terminated
+
+
+class Core:
+    """Batched UUV formation simulator.
+
+    Args:
+        config: the environment configuration.
+        num_envs: batch size B.
+        scenario: a Scenario (default: looked up by ``config.scenario``).
+    """
+
+    def __init__(self, config: EnvConfig, num_envs: int = 1, scenario: Scenario | None = None):
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs={num_envs!r}: expected an integer >= 1")
+        self.config = config
+        self.scenario = scenario or get_scenario(config.scenario)
+        self.num_envs = int(num_envs)
+        self.n = n = config.num_vehicles
+        self.params = config.params
+        self.task = self.scenario.task(config)
+        if self.task.num_slots != n:
+            raise ValueError(f"scenario {self.scenario.name} built {self.task.num_slots} slots "
+                             f"for num_vehicles={n}")
+        self.planner = make_planner(config.planner)
+        self.obstacles = np.asarray(self.scenario.obstacles, dtype=float).reshape(-1, 3)
+        self.static_adjacency = comms.static_adjacency(config.topology, n, config.adjacency)
+        self.pinning = comms.pinning_vector(config.pinned_indices, n)
+        self.leader = int(config.pinned_indices[0]) if config.pinned_indices else 0
+        self.depth = config.delay_steps_max + 1
+        self.layout = ObservationLayout(n, config.num_obstacles_obs)
+        self.obs_low, self.obs_high = self.layout.bounds(
+            config.obs_position_limit, config.obs_velocity_limit, config.obs_age_limit)
+        self._xcols = self.layout.vector_x_columns()
+        self._others = ObservationLayout.neighbour_index(n)
+        self._nominal = self.task.nominal_slots()
+        self._reform_times = np.array(self.scenario.reform_times, dtype=float)
+        self._init_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._planner_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._current_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self.state: CoreState | None = None
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, seeds=None, mask: np.ndarray | None = None) -> np.ndarray:
+        """Reset the environments in ``mask`` (default all) and return the full obs (B, N, obs).
+
+        ``seeds``: None (continue each environment's streams; fresh entropy the first time),
+        an int (environment b gets ``seed + b``), or a sequence of B ints/None.
+        """
+        b_all = self.num_envs
+        mask = np.ones(b_all, bool) if mask is None else np.asarray(mask, bool)
+        if seeds is None or isinstance(seeds, (int, np.integer)):
+            seeds = [None if seeds is None else int(seeds) + b for b in range(b_all)]
+        seeds = list(seeds)
+        if len(seeds) != b_all:
+            raise ValueError(f"seeds has {len(seeds)} entries: expected {b_all}")
+        if self.state is None:
+            self.state = self._empty_state()
+        st = self.state
+        idx = np.flatnonzero(mask)
+        for b in idx:
+            self._reset_one(st, int(b), seeds[b])
+        return self._observe(st)
+
+    def _empty_state(self) -> CoreState:
+        b, n, d = self.num_envs, self.n, self.depth
+        return CoreState(
+            phys=np.zeros((6, b, n)), step=np.zeros(b, np.int64), episode=np.zeros(b, np.int64),
+            comm_key=np.zeros(b, np.uint64), history=np.zeros((d, b, n, _MSG)),
+            known=np.zeros((b, n, n, _MSG)), held=np.zeros((b, n, n), np.int64),
+            link=np.repeat(self.static_adjacency[None], b, axis=0),
+            delta=np.zeros((b, n, 2)), group=np.zeros((b, n), np.int64),
+            reform_index=np.zeros(b, np.int64), current_phase=np.zeros((b, 2)),
+            last_action=np.zeros((b, n, 2)), done=np.zeros(b, bool),
+            metrics=new_metrics(b, n, len(self.obstacles)),
+        )
+
+    def _reset_one(self, st: CoreState, b: int, seed: int | None) -> None:
+        if seed is not None or self._init_rngs[b] is None:
+            streams = spawn_streams(seed)
+            self._init_rngs[b] = np.random.default_rng(streams["init"])
+            self._planner_rngs[b] = np.random.default_rng(streams["planner"])
+            self._current_rngs[b] = np.random.default_rng(streams["currents"])
+            st.comm_key[b] = stream_key(streams["comms"])
+            st.episode[b] = 0
+        else:
+            st.episode[b] += 1
+        ref0 = self.scenario.reference(np.zeros(1))
+        nominal_world = ref0.slots(self._nominal[None])[0][0]
+        x0 = self.scenario.initial_state(self._init_rngs[b], self.config, nominal_world)
+        pf = ref0.to_formation_frame(x0[:2].T[None])[0]
+        st.phys[:, b] = x0
+        st.current_phase[b] = self._current_rngs[b].uniform(0.0, 2 * np.pi, size=2)
+        st.step[b] = 0
+        st.done[b] = False
+        st.reform_index[b] = 0
+        st.last_action[b] = 0.0
+        if self.scenario.plan_at_reset:
+            plan = self.planner.plan(pf, self.task, self._planner_rngs[b])
+            st.delta[b], st.group[b] = plan.slots, plan.group
+        else:
+            st.delta[b] = self._nominal
+            st.group[b] = self.task.slot_group
+        # Initial broadcast: the buffer holds the initial message everywhere (never zeros).
+        msg = self._messages(st.phys[:, b:b + 1], ref0, st.delta[b:b + 1])[0]
+        st.history[:, b] = msg[None]
+        st.known[b] = msg[None, :, :]
+        st.held[b] = 0
+        st.link[b] = self.static_adjacency
+        self._update_links(st, np.array([b]))
+        new_metrics(1, self.n, len(self.obstacles), into=st.metrics, at=b, positions=x0[:2].T, rel=pf)
+
+    # ------------------------------------------------------------------ helpers
+    def time(self, st: CoreState | None = None) -> np.ndarray:
+        """Simulation time (B,) in seconds."""
+        st = st or self.state
+        return st.step * self.config.control_period
+
+    def _messages(self, phys, ref, delta) -> np.ndarray:
+        """Broadcast messages (B, N, M) from states (6, B, N)."""
+        x, y, psi, u, v, _ = phys
+        c, s = np.cos(psi), np.sin(psi)
+        vx, vy = u * c - v * s, u * s + v * c
+        spos, svel, _ = ref.slots(delta)
+        return np.stack([x, y, vx, vy, x - spos[..., 0], y - spos[..., 1],
+                         vx - svel[..., 0], vy - svel[..., 1]], axis=-1)
+
+    def _update_links(self, st: CoreState, envs: np.ndarray | None = None) -> None:
+        if self.config.topology != "range":
+            return
+        x, y = st.phys[0], st.phys[1]
+        dist = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
+        link = comms.range_adjacency(self.static_adjacency, dist, self.config.comm_range)
+        if envs is None:
+            st.link = link
+        else:
+            st.link[envs] = link[envs]
+
+    def check_actions(self, actions) -> np.ndarray:
+        """Validate actions (B, N, 2): numeric, right shape, finite. Returns a float64 copy."""
+        try:
+            a = np.array(actions, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"actions: expected a numeric array of shape ({self.num_envs}, "
+                            f"{self.n}, 2), got {type(actions).__name__}") from None
+        if a.shape != (self.num_envs, self.n, 2):
+            raise ValueError(f"actions has shape {a.shape}: expected ({self.num_envs}, {self.n}, 2)")
+        if not np.all(np.isfinite(a)):
+            b, i, k = np.argwhere(~np.isfinite(a))[0]
+            raise ValueError(f"actions[{b}, {i}, {k}] = {a[b, i, k]!r}: expected a finite value "
+                             "in [-1, 1] (NaN/inf never enter the state)")
+        return a
+
+    def _inputs(self, st: CoreState, a: np.ndarray) -> np.ndarray:
+        """Normalised actions (B, N, 2) -> (tau_u, tau_r) (2, B, N), saturated."""
+        p = self.params
+        a = np.clip(a, -1.0, 1.0)
+        if self.config.action_mode == "thrust":
+            tau_u = np.where(a[..., 0] >= 0, a[..., 0] * p.tau_u_max, -a[..., 0] * p.tau_u_min)
+            tau_r = a[..., 1] * p.tau_r_max
+        else:
+            _, _, psi, u, v, r = st.phys
+            acc = a * self.config.accel_max
+            if self.config.obs_frame == "world":
+                c, s = np.cos(psi), np.sin(psi)
+                acc = np.stack([c * acc[..., 0] + s * acc[..., 1],
+                                -s * acc[..., 0] + c * acc[..., 1]], axis=-1)
+            tau = hand_point_thrust(u, v, r, np.moveaxis(acc, -1, 0), p, self.config.hand_length)
+            tau_u, tau_r = np.clip(tau[0], p.tau_u_min, p.tau_u_max), np.clip(tau[1], -p.tau_r_max, p.tau_r_max)
+        return np.stack([tau_u, tau_r])
+
+    def _current(self, st: CoreState) -> np.ndarray | None:
+        cfg = self.config
+        cx, cy = cfg.current
+        if cx == 0.0 and cy == 0.0 and cfg.current_amplitude == 0.0:
+            return None
+        t = self.time(st)
+        ang, phase = st.current_phase[:, 0], st.current_phase[:, 1]
+        amp = cfg.current_amplitude * np.sin(2 * np.pi * t / cfg.current_period + phase)
+        cur = np.stack([cx + amp * np.cos(ang), cy + amp * np.sin(ang)])  # (2, B)
+        return np.repeat(cur[:, :, None], self.n, axis=2)
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions) -> StepResult:
+        """Advance every environment by one control period. See the module docstring."""
+        st = self.state
+        if st is None:
+            raise RuntimeError("step() called before reset()")
+        if np.any(st.done):
+            raise RuntimeError(f"step() called on finished episodes {np.flatnonzero(st.done).tolist()};"
+                               " reset them first")
+        a = self.check_actions(actions)
+        cfg = self.config
+        tau = self._inputs(st, a)
+        phys = rk4(st.phys, tau, cfg.dt, cfg.substeps, self.params, self._current(st))
+        finite = np.all(np.isfinite(phys), axis=(0, 2))
+        reason = [""] * self.num_envs
+        if not finite.all():
+            phys[:, ~finite] = st.phys[:, ~finite]
+            for b in np.flatnonzero(~finite):
+                reason[b] = "non_finite_state"
+        prev_xy = st.phys[:2].copy()
+        st.phys = phys
+        st.last_action = np.clip(a, -1.0, 1.0)
+        st.step = st.step + 1
+        t = self.time(st)
+        ref = self.scenario.reference(t)
+        self._events(st, t, ref)
+        msg = self._messages(st.phys, ref, st.delta)
+        st.history[st.step % self.depth, np.arange(self.num_envs)] = msg
+        x, y = st.phys[0], st.phys[1]
+        dist = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
+        self._communicate(st, dist)
+        terms = update_metrics(st.metrics, cfg, prev_xy, st.phys, msg, dist, self.obstacles,
+                               t, ref, st.last_action)
+        reward = sum(terms.values())
+        terminated = ~finite
+        truncated = (st.step >= cfg.max_cycles) & ~terminated
+        st.done = terminated | truncated
+        return StepResult(self._observe(st), reward, terms, terminated, truncated, reason)
+
+    def _events(self, st: CoreState, t: np.ndarray, ref) -> None:
+        if self._reform_times.size == 0:
+            return
+        nxt = np.minimum(st.reform_index, self._reform_times.size - 1)
+        due = (st.reform_index < self._reform_times.size) & (t >= self._reform_times[nxt] - 1e-9)
+        for b in np.flatnonzero(due):
+            # The leader plans from what it knows: its own state now, the others delayed.
+            known = st.known[b, self.leader, :, :2].copy()
+            known[self.leader] = st.phys[:2, b, self.leader]
+            sample = self.scenario.reference(t[b:b + 1])
+            pf = sample.to_formation_frame(known[None])[0]
+            plan = self.planner.plan(pf, self.task, self._planner_rngs[b])
+            st.delta[b], st.group[b] = plan.slots, plan.group
+            st.reform_index[b] += 1
+            st.metrics.trigger(b, t[b])
+
+    def _communicate(self, st: CoreState, dist: np.ndarray) -> None:
+        cfg = self.config
+        self._update_links(st)
+        model = cfg.delay_model
+        needs_draw = model == "uniform" or (model == "acoustic" and cfg.delay_jitter > 0) \
+            or cfg.packet_loss > 0
+        u_delay = u_loss = None
+        if needs_draw:
+            u_delay, u_loss = comms.draw_link_randomness(st.comm_key, st.episode, st.step, self.n)
+        d = comms.delay_steps(model, cfg.delay_seconds, cfg.control_period, self.depth,
+                              u_delay=u_delay, dist=dist, sound_speed=cfg.sound_speed,
+                              jitter=cfg.delay_jitter, max_range=cfg.acoustic_max_range)
+        delivered = st.link > 0
+        if cfg.packet_loss > 0:
+            delivered = delivered & (u_loss >= cfg.packet_loss)
+        st.known, st.held = comms.receive(st.history, st.known, st.held, st.step, d, delivered)
+
+    # ------------------------------------------------------------------ observations
+    def _observe(self, st: CoreState) -> np.ndarray:
+        cfg, lay, n = self.config, self.layout, self.n
+        b = self.num_envs
+        t = self.time(st)
+        ref = self.scenario.reference(t)
+        spos, svel, sacc = ref.slots(st.delta)
+        x, y, psi, u, v, r = st.phys
+        c, s = np.cos(psi), np.sin(psi)
+        vx, vy = u * c - v * s, u * s + v * c
+        obs = np.empty((b, n, lay.size), np.float64)
+        own = lay.own
+        obs[..., own["heading"]] = np.stack([c, s], -1)
+        obs[..., own["body_velocity"]] = np.stack([u, v, r], -1)
+        obs[..., own["slot_error"]] = np.stack([x - spos[..., 0], y - spos[..., 1]], -1)
+        obs[..., own["slot_error_rate"]] = np.stack([vx - svel[..., 0], vy - svel[..., 1]], -1)
+        obs[..., own["slot_velocity"]] = svel
+        obs[..., own["slot_acceleration"]] = sacc
+        obs[..., own["pinned"]] = self.pinning[None, :, None]
+        # neighbours: (B, N, N-1, fields)
+        others = self._others
+        rows = np.arange(n)[:, None]
+        km = st.known[:, rows, others]  # (B, N, N-1, M)
+        nb = np.empty((b, n, n - 1, lay.neighbour_size))
+        nl = lay.neighbour
+        nb[..., nl["rel_position"]] = km[..., 0:2] - np.stack([x, y], -1)[:, :, None, :]
+        nb[..., nl["rel_velocity"]] = km[..., 2:4] - np.stack([vx, vy], -1)[:, :, None, :]
+        nb[..., nl["error"]] = km[..., 4:6]
+        nb[..., nl["error_rate"]] = km[..., 6:8]
+        age = (st.step[:, None, None] - st.held[:, rows, others]) * cfg.control_period
+        nb[..., nl["age"].start] = age
+        nb[..., nl["link"].start] = st.link[:, rows, others]
+        obs[..., lay.neighbour_start:lay.obstacle_start] = nb.reshape(b, n, -1)
+        if lay.num_obstacles:
+            obs[..., lay.obstacle_start:] = self._obstacle_block(x, y).reshape(b, n, -1)
+        if cfg.obs_frame == "body":
+            cols = self._xcols
+            ox, oy = obs[..., cols], obs[..., cols + 1]
+            cc, ss = c[..., None], s[..., None]
+            obs[..., cols] = cc * ox + ss * oy
+            obs[..., cols + 1] = -ss * ox + cc * oy
+        out = obs.astype(np.float32)
+        np.clip(out, self.obs_low, self.obs_high, out=out)
+        return out
+
+    def _obstacle_block(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        k = self.layout.num_obstacles
+        b, n = x.shape
+        block = np.zeros((b, n, k, self.layout.obstacle_size))
+        ob = self.obstacles
+        if ob.shape[0] == 0:
+            return block
+        dx = ob[None, None, :, 0] - x[..., None]
+        dy = ob[None, None, :, 1] - y[..., None]
+        surface = np.hypot(dx, dy) - ob[None, None, :, 2]
+        order = np.argsort(surface, axis=-1, kind="stable")[..., :k]
+        m = order.shape[-1]
+        block[..., :m, 0] = np.take_along_axis(dx, order, -1)
+        block[..., :m, 1] = np.take_along_axis(dy, order, -1)
+        block[..., :m, 2] = ob[order, 2]
+        block[..., :m, 3] = 1.0
+        return block
+
+    # ------------------------------------------------------------------ global state
+    def global_state(self) -> np.ndarray:
+        """Centralised-critic state (B, 9N + 2) float32: per vehicle slot error (2), world
+        velocity (2), cos psi, sin psi, u, v, r; then the reference velocity (2). World frame."""
+        st = self.state
+        ref = self.scenario.reference(self.time(st))
+        spos, _, _ = ref.slots(st.delta)
+        x, y, psi, u, v, r = st.phys
+        c, s = np.cos(psi), np.sin(psi)
+        per = np.stack([x - spos[..., 0], y - spos[..., 1], u * c - v * s, u * s + v * c,
+                        c, s, u, v, r], -1)
+        out = np.concatenate([per.reshape(self.num_envs, -1), ref.velocity], -1).astype(np.float32)
+        lim = self.config.obs_position_limit
+        return np.clip(out, -lim, lim)
+
+    def slots_world(self) -> np.ndarray:
+        """Target slot of every vehicle (B, N, 2) in the world frame, now."""
+        ref = self.scenario.reference(self.time())
+        return ref.slots(self.state.delta)[0]

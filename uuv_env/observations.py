@@ -1,0 +1,166 @@
+"""Observation layout: named slices of each vehicle's float32 observation vector.
+
+Every vehicle gets the same fixed-size vector (N = number of vehicles, K = obstacles observed):
+
+==========  ======================  =====================================================  ========
+block        field                   quantity                                               units
+==========  ======================  =====================================================  ========
+own          heading                 cos psi, sin psi (world frame)                          -
+own          body_velocity           u, v, r                                                 m/s, rad/s
+own          slot_error              e_i = p_i - slot_i                                      m
+own          slot_error_rate         v_i - slot velocity                                     m/s
+own          slot_velocity           velocity of the own slot (reference velocity f(t))      m/s
+own          slot_acceleration       acceleration of the own slot (f'(t))                    m/s^2
+own          pinned                  1 if the vehicle is pinned to the reference             -
+neighbour k  rel_position            p_j(t - tau) - p_i(t)                                   m
+neighbour k  rel_velocity            v_j(t - tau) - v_i(t)                                   m/s
+neighbour k  error                   e_j(t - tau), the slot error j broadcast                m
+neighbour k  error_rate              de_j/dt (t - tau)                                       m/s
+neighbour k  age                     age of the held message, tau                            s
+neighbour k  link                    a_ij (0 = no link: the other fields are stale)          -
+obstacle k   rel_position            obstacle centre - p_i                                   m
+obstacle k   radius                  obstacle radius                                         m
+obstacle k   present                 1 if this entry is an obstacle, 0 = padding             -
+==========  ======================  =====================================================  ========
+
+Neighbour blocks list the other vehicles in increasing index order (vehicle i skips itself);
+obstacle blocks are sorted by distance to the surface. Vector quantities are expressed in the
+configured frame: ``"body"`` (x forward, y to port of vehicle i, the default) or ``"world"``.
+Values are clipped to the published bounds.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["ObservationLayout", "OWN_FIELDS", "NEIGHBOUR_FIELDS", "OBSTACLE_FIELDS"]
+
+OWN_FIELDS = (("heading", 2), ("body_velocity", 3), ("slot_error", 2), ("slot_error_rate", 2),
+              ("slot_velocity", 2), ("slot_acceleration", 2), ("pinned", 1))
+NEIGHBOUR_FIELDS = (("rel_position", 2), ("rel_velocity", 2), ("error", 2), ("error_rate", 2),
+                    ("age", 1), ("link", 1))
+OBSTACLE_FIELDS = (("rel_position", 2), ("radius", 1), ("present", 1))
+
+# Fields holding 2-D vectors that are rotated into the body frame.
+_VECTOR_FIELDS = {"slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration",
+                  "rel_position", "rel_velocity", "error", "error_rate"}
+
+
+@dataclass(frozen=True)
+class ObservationLayout:
+    """Where each quantity sits in the observation vector.
+
+    Attributes:
+        num_vehicles: N.
+        num_obstacles: K.
+        own: field -> slice into the vector.
+        neighbour_start, neighbour_size: neighbour k's block starts at
+            ``neighbour_start + k * neighbour_size``.
+        neighbour: field -> slice *within* a neighbour block.
+        obstacle_start, obstacle_size, obstacle: the same for obstacle blocks.
+        size: total length.
+    """
+
+    num_vehicles: int
+    num_obstacles: int
+
+    @property
+    def own(self) -> dict[str, slice]:
+        return _slices(OWN_FIELDS, 0)
+
+    @property
+    def own_size(self) -> int:
+        return sum(w for _, w in OWN_FIELDS)
+
+    @property
+    def neighbour(self) -> dict[str, slice]:
+        return _slices(NEIGHBOUR_FIELDS, 0)
+
+    @property
+    def neighbour_size(self) -> int:
+        return sum(w for _, w in NEIGHBOUR_FIELDS)
+
+    @property
+    def neighbour_start(self) -> int:
+        return self.own_size
+
+    @property
+    def obstacle(self) -> dict[str, slice]:
+        return _slices(OBSTACLE_FIELDS, 0)
+
+    @property
+    def obstacle_size(self) -> int:
+        return sum(w for _, w in OBSTACLE_FIELDS)
+
+    @property
+    def obstacle_start(self) -> int:
+        return self.own_size + (self.num_vehicles - 1) * self.neighbour_size
+
+    @property
+    def size(self) -> int:
+        return self.obstacle_start + self.num_obstacles * self.obstacle_size
+
+    def neighbours(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Field ``name`` of every neighbour block: (..., N - 1, width)."""
+        blocks = obs[..., self.neighbour_start:self.obstacle_start]
+        blocks = blocks.reshape(obs.shape[:-1] + (self.num_vehicles - 1, self.neighbour_size))
+        return blocks[..., self.neighbour[name]]
+
+    def obstacles(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Field ``name`` of every obstacle block: (..., K, width)."""
+        blocks = obs[..., self.obstacle_start:self.size]
+        blocks = blocks.reshape(obs.shape[:-1] + (self.num_obstacles, self.obstacle_size))
+        return blocks[..., self.obstacle[name]]
+
+    def own_field(self, obs: np.ndarray, name: str) -> np.ndarray:
+        """Own field ``name``: (..., width)."""
+        return obs[..., self.own[name]]
+
+    @staticmethod
+    def neighbour_index(n: int) -> np.ndarray:
+        """(N, N-1) index of the vehicle in each neighbour block of each vehicle."""
+        return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
+
+    def vector_x_columns(self) -> np.ndarray:
+        """Columns of the x components of every 2-D vector field (y is the next column)."""
+        cols = [self.own[f].start for f, _ in OWN_FIELDS if f in _VECTOR_FIELDS]
+        for k in range(self.num_vehicles - 1):
+            base = self.neighbour_start + k * self.neighbour_size
+            cols += [base + self.neighbour[f].start for f, _ in NEIGHBOUR_FIELDS if f in _VECTOR_FIELDS]
+        for k in range(self.num_obstacles):
+            base = self.obstacle_start + k * self.obstacle_size
+            cols.append(base + self.obstacle["rel_position"].start)
+        return np.array(cols, dtype=np.int64)
+
+    def bounds(self, pos: float, vel: float, age: float, rate: float = 5.0,
+               acc: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+        """Finite (low, high) float32 bounds of the vector."""
+        per = {"heading": 1.0, "body_velocity": vel, "slot_error": pos, "slot_error_rate": vel,
+               "slot_velocity": vel, "slot_acceleration": acc, "pinned": 1.0,
+               "rel_position": pos, "rel_velocity": 2 * vel, "error": pos, "error_rate": vel,
+               "age": age, "link": 1.0, "radius": pos, "present": 1.0}
+        lo, hi = np.empty(self.size, np.float32), np.empty(self.size, np.float32)
+        nonneg = {"pinned", "age", "link", "radius", "present"}
+
+        def fill(fields, base):
+            for name, sl in _slices(fields, base).items():
+                hi[sl] = per[name]
+                lo[sl] = 0.0 if name in nonneg else -per[name]
+        fill(OWN_FIELDS, 0)
+        hi[self.own["body_velocity"].start + 2] = rate
+        lo[self.own["body_velocity"].start + 2] = -rate
+        for k in range(self.num_vehicles - 1):
+            fill(NEIGHBOUR_FIELDS, self.neighbour_start + k * self.neighbour_size)
+        for k in range(self.num_obstacles):
+            fill(OBSTACLE_FIELDS, self.obstacle_start + k * self.obstacle_size)
+        return lo, hi
+
+
+def _slices(fields, base: int) -> dict[str, slice]:
+    out, i = {}, base
+    for name, width in fields:
+        out[name] = slice(i, i + width)
+        i += width
+    return out

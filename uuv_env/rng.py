@@ -1,0 +1,62 @@
+"""Seeded random streams: named ``np.random.Generator`` streams and a counter-based hash.
+
+Determinism rules (DESIGN.md): no global RNG; ``reset(seed)`` builds ``SeedSequence(seed)`` and
+spawns one child per named stream, so turning on packet loss never changes the initial positions
+drawn for the same seed; ``reset()`` without a seed continues the streams.
+
+Per-step draws of the batched core (delays and packet loss of every link) use a counter-based
+generator: the uniform number for (environment key, episode, step, purpose, link) is a pure
+function of those integers (SplitMix64 finaliser). It vectorises over the whole batch and gives
+each environment its own stream that does not depend on the other environments in the batch,
+so a vectorised environment and a single environment with the same seed draw the same numbers.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["STREAMS", "spawn_streams", "stream_key", "hash_uniform"]
+
+#: Named streams spawned from the reset seed, in a fixed order.
+STREAMS = ("init", "comms", "currents", "planner")
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+
+
+def spawn_streams(seed: int | None) -> dict[str, np.random.SeedSequence]:
+    """One ``SeedSequence`` per named stream, spawned from ``SeedSequence(seed)``."""
+    root = np.random.SeedSequence(seed)
+    return dict(zip(STREAMS, root.spawn(len(STREAMS))))
+
+
+def stream_key(seq: np.random.SeedSequence) -> np.uint64:
+    """A 64-bit key for the counter-based hash, drawn from a seed sequence."""
+    return np.uint64(seq.generate_state(1, dtype=np.uint64)[0])
+
+
+def _mix(z: np.ndarray) -> np.ndarray:
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+def hash_uniform(key: np.ndarray, counter: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+    """Uniform numbers in [0, 1) as a pure function of ``key`` and ``counter``.
+
+    Args:
+        key: uint64 array of shape (B,) (one key per environment).
+        counter: uint64 array of shape (B,) (episode/step/purpose counter per environment).
+        shape: trailing shape of the draw per environment, e.g. (N, N).
+
+    Returns:
+        float64 array of shape (B, *shape).
+    """
+    n = int(np.prod(shape)) if shape else 1
+    base = _mix(key.astype(np.uint64) ^ (counter.astype(np.uint64) * _GOLDEN))
+    with np.errstate(over="ignore"):
+        idx = np.arange(1, n + 1, dtype=np.uint64) * _GOLDEN
+        z = _mix(base[:, None] + idx[None, :])
+    return ((z >> _S11).astype(np.float64) * (1.0 / 9007199254740992.0)).reshape((-1,) + tuple(shape))

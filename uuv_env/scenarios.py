@@ -1,0 +1,229 @@
+"""Named scenarios: the registry and the three built-in tasks.
+
+A scenario is a named, versioned preset: default config values, the formation task (shapes,
+scale bounds, centroid regions), the reference path, the obstacles, how vehicles start and when
+the planner (re)assigns slots. Changing any of these for an existing name bumps its ``-vN``.
+Coordinates chosen for the paper's scenario (which gives none) are kept here, in one place.
+
+Scenario docstrings describe the task; the observation, action and reward layout common to all
+scenarios is documented on :class:`uuv_env.env.UUVFormationEnv`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .config import EnvConfig
+from .planning import FormationTask, SubFormation
+from .reference import Reference
+from .shapes import make_shape
+
+__all__ = ["Scenario", "register_scenario", "get_scenario", "list_scenarios", "SCENARIOS"]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Base scenario. Subclasses override :meth:`task` and may override the rest.
+
+    Attributes:
+        name: registry name with version, e.g. ``"keep-v0"``.
+        defaults: EnvConfig field values this scenario uses unless overridden.
+        reference: the reference path.
+        obstacles: (K, 3) rows ``x, y, radius`` in m, world frame.
+        plan_at_reset: run the planner at reset (else the fixed index assignment is used).
+        reform_times: times (s) at which the planner reassigns slots (the reform trigger).
+        init_mode: ``"near_slots"`` (slot + Gaussian noise) or ``"scattered"`` (uniform box).
+        init_spread: std (near_slots) or half-width (scattered) of the initial positions, m.
+        init_heading_spread: half-width of the initial heading error, rad.
+        init_speed: initial surge as a fraction of the reference speed.
+    """
+
+    name: str = ""
+    defaults: dict[str, Any] = field(default_factory=dict)
+    reference: Reference = field(default_factory=Reference)
+    obstacles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    plan_at_reset: bool = False
+    reform_times: tuple[float, ...] = ()
+    init_mode: str = "near_slots"
+    init_spread: float = 1.0
+    init_heading_spread: float = 0.1
+    init_speed: float = 1.0
+
+    def task(self, config: EnvConfig) -> FormationTask:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def initial_state(self, rng: np.random.Generator, config: EnvConfig,
+                      nominal_world: np.ndarray) -> np.ndarray:
+        """Initial state (6, N) drawn from ``rng``; ``nominal_world`` (N, 2) nominal slots."""
+        n = config.num_vehicles
+        ref = self.reference(np.zeros(1))
+        th = float(ref.heading[0])
+        if self.init_mode == "near_slots":
+            pos = nominal_world + rng.normal(0.0, self.init_spread, size=(n, 2))
+        else:
+            centre = nominal_world.mean(axis=0)
+            pos = centre + rng.uniform(-self.init_spread, self.init_spread, size=(n, 2))
+            pos = _push_apart(pos, 2.0 * config.collision_distance)
+        psi = th + rng.uniform(-self.init_heading_spread, self.init_heading_spread, size=n)
+        u = np.full(n, self.init_speed * self.reference.speed)
+        zeros = np.zeros(n)
+        return np.stack([pos[:, 0], pos[:, 1], psi, u, zeros, zeros])
+
+
+def _push_apart(pos: np.ndarray, min_dist: float, iterations: int = 50) -> np.ndarray:
+    """Deterministically separate points closer than ``min_dist`` (no random draws)."""
+    pos = pos.copy()
+    for _ in range(iterations):
+        d = pos[:, None, :] - pos[None, :, :]
+        dist = np.hypot(d[..., 0], d[..., 1]) + np.eye(len(pos)) * 1e9
+        close = dist < min_dist
+        if not close.any():
+            break
+        push = np.where(close[..., None], d / np.maximum(dist, 1e-9)[..., None], 0.0)
+        pos += 0.5 * min_dist * push.sum(axis=1)
+    return pos
+
+
+SCENARIOS: dict[str, Scenario] = {}
+
+
+def register_scenario(scenario: Scenario) -> Scenario:
+    """Add a scenario to the registry (its name must end in ``-vN`` and be new)."""
+    name = scenario.name
+    head, _, ver = name.rpartition("-v")
+    if not head or not ver.isdigit():
+        raise ValueError(f"scenario name {name!r}: expected '<name>-v<N>'")
+    if name in SCENARIOS:
+        raise ValueError(f"scenario {name!r} is already registered")
+    SCENARIOS[name] = scenario
+    return scenario
+
+
+def get_scenario(name: str) -> Scenario:
+    """The registered scenario ``name``; an unknown name raises ValueError listing the known."""
+    try:
+        return SCENARIOS[name]
+    except KeyError:
+        raise ValueError(f"unknown scenario {name!r}; registered: {', '.join(list_scenarios())}") from None
+
+
+def list_scenarios() -> list[str]:
+    """Names of every registered scenario."""
+    return sorted(SCENARIOS)
+
+
+# ------------------------------------------------------------------------------ keep-v0
+@dataclass(frozen=True)
+class KeepScenario(Scenario):
+    """keep-v0: keep a wedge formation while following a reference with turns.
+
+    N vehicles (default 9) start within ~1 m of their slots of a wedge (8 m spacing, apex
+    forward) and must hold it while the reference sails at 1.2 m/s: 15 s straight, a 20 s
+    left turn at 0.02 rad/s, 10 s straight, a 20 s right turn, then straight. The formation
+    turns with the reference (fixed rotation in the formation frame, scale fixed at 1, centroid
+    on the reference point), so the outer vehicles must speed up in turns. No reassignment
+    (planner ``fixed``), no obstacles. Episode: 900 steps of 0.1 s (90 s).
+    """
+
+    def task(self, config: EnvConfig) -> FormationTask:
+        n = config.num_vehicles
+        sub = SubFormation(make_shape("wedge", n, 8.0), a_min=1.0, a_max=1.0,
+                           region_lo=np.zeros(2), region_hi=np.zeros(2), rotation=0.0, name="wedge")
+        return FormationTask((sub,), cost=config.cost)
+
+
+register_scenario(KeepScenario(
+    name="keep-v0",
+    defaults=dict(max_cycles=900, planner="fixed"),
+    reference=Reference(start=(0.0, 0.0), heading=0.0, speed=1.2,
+                        segments=((15.0, 0.0), (20.0, 0.02), (10.0, 0.0), (20.0, -0.02))),
+    plan_at_reset=False,
+    init_mode="near_slots", init_spread=1.0, init_heading_spread=0.1, init_speed=1.0,
+))
+
+
+def _two_groups(config: EnvConfig, lateral: float, box: float) -> FormationTask:
+    """A triangle (N - N//3 vehicles, left) and a column (N//3, right), 8 m spacing."""
+    n = config.num_vehicles
+    n_col = max(1, n // 3)
+    n_tri = n - n_col
+    tri = SubFormation(make_shape("triangle", n_tri, 8.0) if n_tri >= 2 else np.zeros((1, 2)),
+                       a_min=0.8, a_max=1.25,
+                       region_lo=np.array([-box, lateral - box]),
+                       region_hi=np.array([box, lateral + box]), rotation=0.0, name="triangle")
+    col = SubFormation(make_shape("column", n_col, 8.0) if n_col >= 2 else np.zeros((1, 2)),
+                       a_min=0.8, a_max=1.25,
+                       region_lo=np.array([-box, -lateral - box]),
+                       region_hi=np.array([box, -lateral + box]), rotation=0.0, name="column")
+    return FormationTask((tri, col), cost=config.cost)
+
+
+# ----------------------------------------------------------------------------- reform-v0
+@dataclass(frozen=True)
+class ReformScenario(Scenario):
+    """reform-v0: scattered vehicles form two sub-formations (the paper's reorganisation).
+
+    N vehicles (default 9) start scattered uniformly in a 70 m x 70 m box, headings within
+    +-0.6 rad of the reference, at half the reference speed. At reset the planner (default
+    ``exact``) chooses the pose of each sub-formation (scale in [0.8, 1.25], centroid within
+    a 10 m box left or right of the reference, rotation fixed along the heading) and assigns
+    vehicles to slots, which includes allocating vehicles to sub-formations: a triangle of
+    N - N//3 vehicles on the left (y = +14 m) and a column of N//3 on the right (y = -14 m).
+    The reference sails straight at 1.0 m/s. Episode: 1200 steps of 0.1 s (120 s).
+    """
+
+    def task(self, config: EnvConfig) -> FormationTask:
+        return _two_groups(config, lateral=14.0, box=5.0)
+
+
+register_scenario(ReformScenario(
+    name="reform-v0",
+    defaults=dict(max_cycles=1200, planner="exact"),
+    reference=Reference(start=(0.0, 0.0), heading=0.0, speed=1.0),
+    plan_at_reset=True,
+    init_mode="scattered", init_spread=35.0, init_heading_spread=0.6, init_speed=0.5,
+))
+
+
+# --------------------------------------------------------------------------- obstacle-v0
+#: Obstacles of the paper's scenario (x, y, radius in m): two large obstacles 26 m apart
+#: (surface to surface) straddling the path at x = 110 m, and a smaller one before them.
+OBSTACLE_V0_OBSTACLES = np.array([
+    [110.0, 25.0, 12.0],
+    [110.0, -25.0, 12.0],
+    [60.0, -32.0, 6.0],
+])
+
+
+@dataclass(frozen=True)
+class ObstacleScenario(Scenario):
+    """obstacle-v0: the paper's scenario (MODEL.md section 6, paper section 5).
+
+    9 UUVs (default; any N >= 4 works) in two sub-formations, a triangle (6, left) and a
+    longitudinal line (3, right), formed at reset by the planner from positions within ~4 m
+    of the nominal slots. The reference sails straight along +x at 1.2 m/s. Two large obstacles
+    (radius 12 m) stand at x = 110 m, y = +-25 m, leaving a 26 m gap on the path, narrower than
+    the formation (~36 m wide); a smaller one (radius 6 m) stands at (60, -32). The
+    vehicles must squeeze through the gap (obstacle avoidance is the policy's job) and
+    re-form. The reform trigger fires at t = 115 s, when the reference point is 16 m past the
+    obstacles' far side: the planner reassigns slots from the positions the leader (vehicle
+    0) knows, delayed. Episode: 1800 steps of 0.1 s (180 s).
+    """
+
+    def task(self, config: EnvConfig) -> FormationTask:
+        return _two_groups(config, lateral=12.0, box=4.0)
+
+
+register_scenario(ObstacleScenario(
+    name="obstacle-v0",
+    defaults=dict(max_cycles=1800, planner="exact"),
+    reference=Reference(start=(0.0, 0.0), heading=0.0, speed=1.2),
+    obstacles=OBSTACLE_V0_OBSTACLES,
+    plan_at_reset=True,
+    reform_times=(115.0,),
+    init_mode="near_slots", init_spread=4.0, init_heading_spread=0.2, init_speed=1.0,
+))
+
