@@ -1,1 +1,29 @@
-"""uuv-env: formation control of underwater vehicles under acoustic delay (PettingZoo/Gymnasium)."""
+"""uuv-env: formation control of underwater vehicles under acoustic delay (PettingZoo/Gymnasium).
+
+Public API::
+
+    from uuv_env import make_env, list_scenarios, EnvConfig
+    env = make_env("keep-v0", delay="constant", delay_time=0.5, packet_loss=0.1)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from .config import EnvConfig
+from .env import UUVFormationEnv, make_config
+from .scenarios import list_scenarios
+
+__version__ = "0.1.0"
+
+__all__ = ["make_env", "make_config", "list_scenarios", "EnvConfig", "UUVFormationEnv", "__version__"]
+
+
+def make_env(scenario: str = "keep-v0", **overrides: Any) -> UUVFormationEnv:
+    """The PettingZoo parallel env of ``scenario`` with config ``overrides``.
+
+    With no arguments it builds ``keep-v0`` on its defaults. Overrides are :class:`EnvConfig`
+    fields (``num_vehicles``, ``delay``, ``delay_time``, ``packet_loss``, ``max_cycles``,
+    ``render_mode``, ...); an unknown key raises ``ValueError`` listing the known ones.
+    """
+    return UUVFormationEnv(scenario, **overrides)
