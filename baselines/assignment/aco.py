@@ -1,0 +1,120 @@
+"""Standard ant colony (ACO, paper 4.2): the Ant System applied to assignment.
+
+Per iteration (MODEL.md section 4):
+
+1. Construction exactly as IACO (eq. 15, random vehicle order, ``eta = 1/c``; see
+   ``_colony``) but with no local pheromone update.
+2. Global update after all ants finished (eq. 16-17, ant-cycle model): every ant k
+   deposits ``Q / L_k`` on each of its pairs and
+
+       tau <- (1 - rho) tau + rho * sum_k Delta tau^k        (eq. 16, as printed)
+
+   The paper writes the factor ``rho`` in front of the deposit sum in eq. 16 (the
+   textbook Ant System has none); we follow the paper, which only rescales the deposit
+   relative to ``tau0``.
+
+Defaults are the paper's Table 1 values (shared with IACO): ``ants = 10, alpha = 1,
+beta = 5, rho = 0.5, Q = 1, iter_max = 200``, ``tau0 = 1 / (n * C_greedy)``, plus the same
+non-paper early stop ``patience = 30`` (None = run all ``iter_max`` iterations).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ._colony import WEIGHT_FLOOR, ant_costs, construct, heuristic_power
+from ._common import (
+    AssignmentResult,
+    check_float,
+    check_int,
+    check_patience,
+    check_rng,
+    cost_floor,
+    first_index_of,
+    validate_cost,
+)
+from .iaco import DEFAULT_PATIENCE, initial_pheromone
+from .local_search import _two_opt, check_local_search, polish
+
+
+def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: float = 1.0,
+          beta: float = 5.0, rho: float = 0.5, q: float = 1.0, iter_max: int = 200,
+          tau0: float | None = None, patience: int | None = DEFAULT_PATIENCE,
+          local_search: bool | str = False) -> AssignmentResult:
+    """Run the standard ACO on one cost matrix.
+
+    Args:
+        cost: (n, n) non-negative finite costs (rows vehicles, columns slots).
+        rng: numpy Generator; the only source of randomness.
+        ants: m, ants per iteration.
+        alpha: pheromone exponent.
+        beta: heuristic exponent.
+        rho: evaporation factor in (0, 1] (eq. 16).
+        q: deposit Q > 0; ant k deposits Q / L_k (eq. 17).
+        iter_max: maximum iterations.
+        tau0: initial pheromone (1/cost units); None = ``1 / (n * C_greedy)``.
+        patience: stop after this many iterations without improvement (None = never).
+        local_search: False/"none", True/"final" or "iteration" (the iteration-best ant
+            is 2-opted before it deposits).
+
+    Returns:
+        AssignmentResult (name "aco").
+    """
+    check_rng(rng)
+    c = validate_cost(cost)
+    n = c.shape[0]
+    m = check_int("ants", ants, 1)
+    iter_max = check_int("iter_max", iter_max, 1)
+    alpha = check_float("alpha", alpha, 0.0, 1e3)
+    beta = check_float("beta", beta, 0.0, 1e3)
+    rho = check_float("rho", rho, 0.0, 1.0, lo_open=True)
+    q = check_float("q", q, 0.0, np.inf, lo_open=True)
+    patience = check_patience(patience)
+    mode = check_local_search(local_search)
+    floor = cost_floor(c)
+    tau0 = check_float("tau0", initial_pheromone(c) if tau0 is None else tau0, 0.0, np.inf,
+                       lo_open=True)
+
+    etab = heuristic_power(c, beta)
+    tau = np.full((n, n), tau0)
+    tw = tau**alpha * etab
+    rows = np.arange(n)
+    history = np.empty(iter_max)
+    best_cost = np.inf
+    best_perm = rows.copy()
+    evals = 0
+    stale = 0
+    it = 0
+    while it < iter_max:
+        perms = construct(tw, m, rng, None)
+        lengths = ant_costs(c, perms)
+        evals += m
+        k = int(np.argmin(lengths))
+        if mode == "iteration":
+            perms[k], lengths[k], extra = _two_opt(c, perms[k].copy())
+            evals += extra
+        if lengths[k] < best_cost:
+            best_cost = float(lengths[k])
+            best_perm = perms[k].copy()
+            stale = 0
+        else:
+            stale += 1
+        history[it] = best_cost
+        it += 1
+        # eq. 16-17: evaporate everywhere, each ant deposits Q / L_k on its n pairs
+        deposits = np.repeat(q / np.maximum(lengths, floor), n)
+        delta = np.bincount((rows[None, :] * n + perms).ravel(), weights=deposits,
+                            minlength=n * n).reshape(n, n)
+        tau *= 1.0 - rho
+        tau += rho * delta
+        np.multiply(tau if alpha == 1.0 else tau**alpha, etab, out=tw)
+        np.maximum(tw, WEIGHT_FLOOR, out=tw)  # evaporated pairs stay selectable
+        if patience is not None and stale >= patience:
+            break
+    history = history[:it]
+    best_it = first_index_of(history, best_cost)
+    if mode == "final":
+        best_perm, best_cost, history, best_it, evals = polish(c, best_perm, history, best_it,
+                                                               evals)
+    return AssignmentResult(perm=best_perm, cost=best_cost, best_iteration=best_it,
+                            history=history, evaluations=evals, name="aco")
