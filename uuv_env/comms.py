@@ -17,15 +17,15 @@ packet (probability p per message) leaves the held message in place and its age 
 any message has arrived the buffer holds the initial states (all links start with the message
 of step 0). A vehicle knows its own state without delay. Links with ``a_ij = 0`` carry nothing.
 
-Arrays: ``history`` has shape (depth, B, N, M) (ring buffer indexed by ``step % depth``);
-``held`` (B, N, N) int64 is the send step of the message receiver i holds of sender j.
+Arrays: the core's ``history`` ring buffer (H, B, N, M) is indexed by ``send_step % H``;
+``held`` (B, N, N) int32 is the send step of the message receiver i holds of sender j.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from .rng import hash_uniform
+from .rng import hash_uniform_pair
 
 __all__ = [
     "MESSAGE_FIELDS",
@@ -35,7 +35,7 @@ __all__ = [
     "laplacian",
     "draw_link_randomness",
     "delay_steps",
-    "receive",
+    "update_held",
 ]
 
 #: Fields of one broadcast message, world frame.
@@ -94,8 +94,7 @@ def draw_link_randomness(key: np.ndarray, episode: np.ndarray, step: np.ndarray,
     """Two uniform (B, N, N) arrays for this step: one for the delay draw, one for packet loss."""
     counter = (episode.astype(np.uint64) << np.uint64(32)) + step.astype(np.uint64) * np.uint64(8) \
         + np.uint64(_PURPOSE_DELAY_LOSS)
-    u = hash_uniform(key, counter, (2, n, n))
-    return u[:, 0], u[:, 1]
+    return hash_uniform_pair(key, counter, (n, n))
 
 
 def delay_steps(model: str, tau: float, control_period: float, depth: int,
@@ -104,7 +103,7 @@ def delay_steps(model: str, tau: float, control_period: float, depth: int,
                 max_range: float = np.inf) -> np.ndarray | int:
     """Delay of every link in whole control steps, ``ceil(tau_ij / T)``, capped at depth - 1.
 
-    Returns an int (constant models) or an int64 array (B, N, N).
+    Returns an int (constant models) or an int32 array (B, N, N).
     """
     eps = 1e-9
     if model == "none":
@@ -119,39 +118,21 @@ def delay_steps(model: str, tau: float, control_period: float, depth: int,
             seconds = seconds + u_delay * jitter
     else:
         raise ValueError(f"delay model {model!r}: expected none, constant, uniform or acoustic")
-    d = np.ceil(seconds / control_period - eps).astype(np.int64)
+    d = np.ceil(seconds / control_period - eps).astype(np.int32)
     return np.minimum(d, depth - 1)
 
 
-def receive(history: np.ndarray, known: np.ndarray, held: np.ndarray, step: np.ndarray, d,
-            delivered: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Deliver this step's messages: the one sent at ``step - d`` replaces the held one if newer.
+def update_held(held: np.ndarray, step: np.ndarray, d, delivered: np.ndarray) -> np.ndarray:
+    """New held send steps: the message sent at ``step - d`` replaces the held one if newer.
 
-    The receiver copies what it gets into ``known``, so a message outlives the ring buffer when
-    later packets are lost.
+    Only send steps are tracked here; the core reads message contents from its ring buffer
+    (and keeps a copy of held messages older than the ring), so nothing is copied per link.
 
     Args:
-        history: (depth, B, N, M) ring buffer of broadcasts, indexed by ``send_step % depth``.
-        known: (B, N, N, M) message each receiver i holds of each sender j.
-        held: (B, N, N) int64 send step of the held message.
-        step: (B,) int64 current step.
+        held: (B, N, N) int32 send step of the message receiver i holds of sender j.
+        step: (B,) int32 current step.
         d: delay in steps, an int or an int array (B, N, N), at most depth - 1.
         delivered: (B, N, N) bool: the candidate message was not lost and the link exists.
-
-    Returns:
-        New ``(known, held)`` arrays (the inputs are not modified).
     """
-    depth, b, n, _ = history.shape
-    candidate = np.maximum(step[:, None, None] - d, 0)
-    newer = delivered & (candidate > held)
-    if np.isscalar(d) or np.ndim(d) == 0:
-        # One send step per environment: read one ring slot per environment and broadcast.
-        slot = (step - int(d)).clip(0) % depth
-        msgs = history[slot, np.arange(b)][:, None, :, :]
-    else:
-        bi = np.arange(b)[:, None, None]
-        sj = np.arange(n)[None, None, :]
-        msgs = history[candidate % depth, bi, sj]
-    known = np.where(newer[..., None], msgs, known)
-    held = np.where(newer, candidate, held)
-    return known, held
+    candidate = step[:, None, None] - d
+    return np.where(delivered & (candidate > held), candidate, held)

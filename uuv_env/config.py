@@ -45,13 +45,18 @@ class EnvConfig:
 
     Attributes are grouped as: episode and time, vehicle, actions, communication, task and
     events, reward weights, metrics, observations, rendering. Units are SI (m, s, rad, N).
+
+    Time step: the default physics step equals the control period, 0.1 s (one RK4 step per env
+    step). Against a 0.0025 s reference, 60 s of full-range random thrust and torque changed
+    every 0.1 s end within 3e-5 m in position and 2e-6 rad in heading (the model's fastest
+    eigenvalues are ~2 1/s, so h * lambda ~ 0.2); ``tests/test_dynamics.py`` checks it.
     """
 
     # --- episode and time -------------------------------------------------------------------
     scenario: str = "keep-v0"
     num_vehicles: int = 9
     max_cycles: int = 600
-    dt: float = 0.05  # physics (RK4) step, s
+    dt: float = 0.1  # physics (RK4) step, s (see EnvConfig docstring on accuracy)
     control_period: float = 0.1  # one env step, s; a whole multiple of dt
     # --- vehicle ------------------------------------------------------------------------------
     vehicle: VehicleParams | str = "default"
@@ -219,7 +224,7 @@ class EnvConfig:
         """Names of every configurable field."""
         return [f.name for f in fields(cls) if f.name != "seed_offset"]
 
-    def with_overrides(self, **overrides: Any) -> "EnvConfig":
+    def with_overrides(self, **overrides: Any) -> EnvConfig:
         """A copy with ``overrides`` applied; an unknown key raises ValueError listing known keys."""
         known = set(self.field_names())
         unknown = sorted(set(overrides) - known)

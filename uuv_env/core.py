@@ -34,7 +34,8 @@ from .scenarios import Scenario, get_scenario
 
 __all__ = ["Core", "CoreState", "StepResult"]
 
-_MSG = len(comms.MESSAGE_FIELDS)
+_MSG = len(comms.MESSAGE_FIELDS) // 2  # complex64 entries: 2-D vectors packed as x + iy
+_RING_MARGIN = 8
 
 
 @dataclass
@@ -42,12 +43,12 @@ class CoreState:
     """Arrays of one batch of episodes (leading axis B)."""
 
     phys: np.ndarray  # (6, B, N) x, y, psi, u, v, r
-    step: np.ndarray  # (B,) int64 control steps taken
+    step: np.ndarray  # (B,) int32 control steps taken
     episode: np.ndarray  # (B,) int64 episodes started (feeds the counter-based RNG)
     comm_key: np.ndarray  # (B,) uint64
-    history: np.ndarray  # (depth, B, N, M) broadcast ring buffer
-    known: np.ndarray  # (B, N, N, M) message receiver i holds of sender j
-    held: np.ndarray  # (B, N, N) int64 send step of the held message
+    history: np.ndarray  # (H, B, N, 4) complex64 broadcast ring, H = depth + margin
+    stale: np.ndarray  # (B, N, N, 4) complex64 copy of held messages older than the ring
+    held: np.ndarray  # (B, N, N) int32 send step of the message receiver i holds of sender j
     link: np.ndarray  # (B, N, N) current adjacency a_ij
     delta: np.ndarray  # (B, N, 2) target slot of each vehicle, formation frame
     group: np.ndarray  # (B, N) int sub-formation of each vehicle
@@ -97,11 +98,20 @@ class Core:
         self.pinning = comms.pinning_vector(config.pinned_indices, n)
         self.leader = int(config.pinned_indices[0]) if config.pinned_indices else 0
         self.depth = config.delay_steps_max + 1
+        # The ring keeps a margin of steps beyond the largest delay so that a held message is
+        # normally still in it; older held messages are copied to `stale` before they drop out.
+        self.ring = 1 << int(np.ceil(np.log2(self.depth + _RING_MARGIN)))  # a power of two
+        self._ring_mask = self.ring - 1
         self.layout = ObservationLayout(n, config.num_obstacles_obs)
         self.obs_low, self.obs_high = self.layout.bounds(
             config.obs_position_limit, config.obs_velocity_limit, config.obs_age_limit)
-        self._xcols = self.layout.vector_x_columns()
+        if self.layout.own_size % 2 or self.layout.neighbour_size % 2 or self.layout.obstacle_size % 2:
+            raise AssertionError("observation blocks must have even widths (complex packing)")
         self._others = ObservationLayout.neighbour_index(n)
+        # flat row offsets b * N + j of the neighbour blocks, for gathering from the ring
+        self._bj = (np.arange(self.num_envs)[:, None, None] * n + self._others[None]).astype(np.int32)
+        self._gather_buf = np.empty((self.num_envs, n, n - 1, _MSG), np.complex64)  # scratch
+        self._own_buf = np.empty((self.num_envs, n, 7), np.complex128)  # scratch
         self._nominal = self.task.nominal_slots()
         self._reform_times = np.array(self.scenario.reform_times, dtype=float)
         self._init_rngs: list[np.random.Generator | None] = [None] * self.num_envs
@@ -132,11 +142,11 @@ class Core:
         return self._observe(st)
 
     def _empty_state(self) -> CoreState:
-        b, n, d = self.num_envs, self.n, self.depth
+        b, n = self.num_envs, self.n
         return CoreState(
-            phys=np.zeros((6, b, n)), step=np.zeros(b, np.int64), episode=np.zeros(b, np.int64),
-            comm_key=np.zeros(b, np.uint64), history=np.zeros((d, b, n, _MSG)),
-            known=np.zeros((b, n, n, _MSG)), held=np.zeros((b, n, n), np.int64),
+            phys=np.zeros((6, b, n)), step=np.zeros(b, np.int32), episode=np.zeros(b, np.int64),
+            comm_key=np.zeros(b, np.uint64), history=np.zeros((self.ring, b, n, _MSG), np.complex64),
+            stale=np.zeros((b, n, n, _MSG), np.complex64), held=np.zeros((b, n, n), np.int32),
             link=np.repeat(self.static_adjacency[None], b, axis=0),
             delta=np.zeros((b, n, 2)), group=np.zeros((b, n), np.int64),
             reform_index=np.zeros(b, np.int64), current_phase=np.zeros((b, 2)),
@@ -171,9 +181,9 @@ class Core:
             st.delta[b] = self._nominal
             st.group[b] = self.task.slot_group
         # Initial broadcast: the buffer holds the initial message everywhere (never zeros).
-        msg = self._messages(st.phys[:, b:b + 1], ref0, st.delta[b:b + 1])[0]
+        msg = self._messages(self._kinematics(st.phys[:, b:b + 1], ref0, st.delta[b:b + 1]))[0]
         st.history[:, b] = msg[None]
-        st.known[b] = msg[None, :, :]
+        st.stale[b] = msg[None, :, :]
         st.held[b] = 0
         st.link[b] = self.static_adjacency
         self._update_links(st, np.array([b]))
@@ -185,14 +195,39 @@ class Core:
         st = st or self.state
         return st.step * self.config.control_period
 
-    def _messages(self, phys, ref, delta) -> np.ndarray:
-        """Broadcast messages (B, N, M) from states (6, B, N)."""
-        x, y, psi, u, v, _ = phys
+    @staticmethod
+    def _kinematics(phys, ref, delta) -> dict[str, np.ndarray]:
+        """Quantities shared by messages, metrics and observations, computed once per step."""
+        x, y, psi, u, v, r = phys
         c, s = np.cos(psi), np.sin(psi)
         vx, vy = u * c - v * s, u * s + v * c
-        spos, svel, _ = ref.slots(delta)
-        return np.stack([x, y, vx, vy, x - spos[..., 0], y - spos[..., 1],
-                         vx - svel[..., 0], vy - svel[..., 1]], axis=-1)
+        spos, svel, sacc = ref.slots(delta)
+        return dict(x=x, y=y, u=u, v=v, r=r, c=c, s=s, vx=vx, vy=vy, ex=x - spos[..., 0],
+                    ey=y - spos[..., 1], evx=vx - svel[..., 0], evy=vy - svel[..., 1],
+                    svel=svel, sacc=sacc)
+
+    @staticmethod
+    def _messages(k: dict[str, np.ndarray]) -> np.ndarray:
+        """Broadcast messages (B, N, 4) complex64: position, velocity, slot error and its rate,
+        each packed as x + iy (``.view(np.float32)`` gives ``comms.MESSAGE_FIELDS`` in order)."""
+        out = np.empty(k["x"].shape + (_MSG,), np.complex64)
+        f = out.view(np.float32)
+        for i, name in enumerate(("x", "y", "vx", "vy", "ex", "ey", "evx", "evy")):
+            f[..., i] = k[name]
+        return out
+
+    def known(self, st: CoreState | None = None) -> np.ndarray:
+        """Message (B, N, N, 8) float32 that each receiver i holds of each sender j, fields
+        ``comms.MESSAGE_FIELDS`` (world frame)."""
+        st = st or self.state
+        b, n = self.num_envs, self.n
+        rows = st.history.reshape(-1, _MSG)
+        bj = (np.arange(b)[:, None, None] * n + np.arange(n)[None, None, :])
+        out = np.take(rows, (st.held & self._ring_mask) * (b * n) + bj, axis=0)
+        old = st.held <= (st.step[:, None, None] - self.ring)
+        if old.any():
+            out[old] = st.stale[old]
+        return out.view(np.float32)
 
     def _update_links(self, st: CoreState, envs: np.ndarray | None = None) -> None:
         if self.config.topology != "range":
@@ -261,7 +296,8 @@ class Core:
         a = self.check_actions(actions)
         cfg = self.config
         tau = self._inputs(st, a)
-        phys = rk4(st.phys, tau, cfg.dt, cfg.substeps, self.params, self._current(st))
+        with np.errstate(over="ignore", invalid="ignore"):
+            phys = rk4(st.phys, tau, cfg.dt, cfg.substeps, self.params, self._current(st))
         finite = np.all(np.isfinite(phys), axis=(0, 2))
         reason = [""] * self.num_envs
         if not finite.all():
@@ -271,31 +307,33 @@ class Core:
         prev_xy = st.phys[:2].copy()
         st.phys = phys
         st.last_action = np.clip(a, -1.0, 1.0)
-        st.step = st.step + 1
+        st.step = st.step + np.int32(1)
         t = self.time(st)
         ref = self.scenario.reference(t)
-        self._events(st, t, ref)
-        msg = self._messages(st.phys, ref, st.delta)
-        st.history[st.step % self.depth, np.arange(self.num_envs)] = msg
-        x, y = st.phys[0], st.phys[1]
-        dist = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
+        self._events(st, t)
+        kin = self._kinematics(st.phys, ref, st.delta)
+        msg = self._messages(kin)
+        st.history[st.step & self._ring_mask, np.arange(self.num_envs)] = msg
+        x, y = kin["x"], kin["y"]
+        dx, dy = x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :]
+        dist = np.sqrt(dx * dx + dy * dy)
         self._communicate(st, dist)
-        terms = update_metrics(st.metrics, cfg, prev_xy, st.phys, msg, dist, self.obstacles,
-                               t, ref, st.last_action)
-        reward = sum(terms.values())
+        terms = update_metrics(st.metrics, cfg, prev_xy, kin, dist, self.obstacles, t, ref,
+                               st.last_action)
+        reward = terms["slot"] + terms["effort"] + terms["collision"] + terms["formed"]
         terminated = ~finite
         truncated = (st.step >= cfg.max_cycles) & ~terminated
         st.done = terminated | truncated
-        return StepResult(self._observe(st), reward, terms, terminated, truncated, reason)
+        return StepResult(self._observe(st, kin), reward, terms, terminated, truncated, reason)
 
-    def _events(self, st: CoreState, t: np.ndarray, ref) -> None:
+    def _events(self, st: CoreState, t: np.ndarray) -> None:
         if self._reform_times.size == 0:
             return
         nxt = np.minimum(st.reform_index, self._reform_times.size - 1)
         due = (st.reform_index < self._reform_times.size) & (t >= self._reform_times[nxt] - 1e-9)
         for b in np.flatnonzero(due):
             # The leader plans from what it knows: its own state now, the others delayed.
-            known = st.known[b, self.leader, :, :2].copy()
+            known = self.known(st)[b, self.leader, :, :2].astype(np.float64)
             known[self.leader] = st.phys[:2, b, self.leader]
             sample = self.scenario.reference(t[b:b + 1])
             pf = sample.to_formation_frame(known[None])[0]
@@ -319,52 +357,74 @@ class Core:
         delivered = st.link > 0
         if cfg.packet_loss > 0:
             delivered = delivered & (u_loss >= cfg.packet_loss)
-        st.known, st.held = comms.receive(st.history, st.known, st.held, st.step, d, delivered)
+        st.held = comms.update_held(st.held, st.step, d, delivered)
+        # Held messages whose ring slot the next broadcast overwrites: keep a copy.
+        expiring = st.held == (st.step[:, None, None] + 1 - self.ring)
+        if expiring.any():
+            bi, ri, si = np.nonzero(expiring)
+            st.stale[bi, ri, si] = st.history[st.held[bi, ri, si] % self.ring, bi, si]
 
     # ------------------------------------------------------------------ observations
-    def _observe(self, st: CoreState) -> np.ndarray:
-        cfg, lay, n = self.config, self.layout, self.n
-        b = self.num_envs
-        t = self.time(st)
-        ref = self.scenario.reference(t)
-        spos, svel, sacc = ref.slots(st.delta)
-        x, y, psi, u, v, r = st.phys
-        c, s = np.cos(psi), np.sin(psi)
-        vx, vy = u * c - v * s, u * s + v * c
-        obs = np.empty((b, n, lay.size), np.float64)
-        own = lay.own
-        obs[..., own["heading"]] = np.stack([c, s], -1)
-        obs[..., own["body_velocity"]] = np.stack([u, v, r], -1)
-        obs[..., own["slot_error"]] = np.stack([x - spos[..., 0], y - spos[..., 1]], -1)
-        obs[..., own["slot_error_rate"]] = np.stack([vx - svel[..., 0], vy - svel[..., 1]], -1)
-        obs[..., own["slot_velocity"]] = svel
-        obs[..., own["slot_acceleration"]] = sacc
-        obs[..., own["pinned"]] = self.pinning[None, :, None]
-        # neighbours: (B, N, N-1, fields)
-        others = self._others
-        rows = np.arange(n)[:, None]
-        km = st.known[:, rows, others]  # (B, N, N-1, M)
-        nb = np.empty((b, n, n - 1, lay.neighbour_size))
-        nl = lay.neighbour
-        nb[..., nl["rel_position"]] = km[..., 0:2] - np.stack([x, y], -1)[:, :, None, :]
-        nb[..., nl["rel_velocity"]] = km[..., 2:4] - np.stack([vx, vy], -1)[:, :, None, :]
-        nb[..., nl["error"]] = km[..., 4:6]
-        nb[..., nl["error_rate"]] = km[..., 6:8]
-        age = (st.step[:, None, None] - st.held[:, rows, others]) * cfg.control_period
-        nb[..., nl["age"].start] = age
-        nb[..., nl["link"].start] = st.link[:, rows, others]
-        obs[..., lay.neighbour_start:lay.obstacle_start] = nb.reshape(b, n, -1)
-        if lay.num_obstacles:
-            obs[..., lay.obstacle_start:] = self._obstacle_block(x, y).reshape(b, n, -1)
-        if cfg.obs_frame == "body":
-            cols = self._xcols
-            ox, oy = obs[..., cols], obs[..., cols + 1]
-            cc, ss = c[..., None], s[..., None]
-            obs[..., cols] = cc * ox + ss * oy
-            obs[..., cols + 1] = -ss * ox + cc * oy
-        out = obs.astype(np.float32)
-        np.clip(out, self.obs_low, self.obs_high, out=out)
-        return out
+    def _observe(self, st: CoreState, kin: dict[str, np.ndarray] | None = None) -> np.ndarray:
+        """Observations (B, N, D) float32, a fresh array (layout: uuv_env.observations)."""
+        cfg, lay, n, b = self.config, self.layout, self.n, self.num_envs
+        if kin is None:
+            kin = self._kinematics(st.phys, self.scenario.reference(self.time(st)), st.delta)
+        body = cfg.obs_frame == "body"
+        c, s = kin["c"], kin["s"]
+        obs = np.empty((b, n, lay.size), np.float32)
+        obs_c = obs.view(np.complex64)  # every vector starts at an even column (see layout)
+        # Own block as complex pairs: heading, slot error, its rate, slot velocity, slot
+        # acceleration, (u, v), (r, pinned); vectors rotated by conj(e^{i psi}) in body frame.
+        own = self._own_buf
+        ow = own.view(np.float64).reshape(b, n, 14)
+        ow[..., 0], ow[..., 1] = c, s
+        ow[..., 2], ow[..., 3] = kin["ex"], kin["ey"]
+        ow[..., 4], ow[..., 5] = kin["evx"], kin["evy"]
+        ow[..., 6:8] = kin["svel"]
+        ow[..., 8:10] = kin["sacc"]
+        if body:
+            own[..., 1:5] *= own[..., 0:1].conj()
+        ow[..., 10], ow[..., 11], ow[..., 12] = kin["u"], kin["v"], kin["r"]
+        ow[..., 13] = self.pinning[None, :]
+        obs_c[..., 0:7] = own
+        # Neighbours: gather the held messages straight from the ring, as complex numbers
+        # (B, N, N-1, 4), subtract the own position and velocity, rotate (one complex multiply).
+        held = _offdiag(st.held)
+        rows = st.history.reshape(-1, _MSG)
+        g = np.take(rows, (held & self._ring_mask) * np.int32(b * n) + self._bj, axis=0,
+                    out=self._gather_buf)
+        old = held <= (st.step[:, None, None] - self.ring)
+        if old.any():
+            g[old] = _offdiag(st.stale)[old]
+        # All arithmetic on the contiguous gather buffer (strided complex ops are ~5x slower).
+        mine = np.zeros((b, n, 1, _MSG), np.complex64)
+        mf = mine.view(np.float32).reshape(b, n, 2 * _MSG)
+        mf[..., 0], mf[..., 1], mf[..., 2], mf[..., 3] = kin["x"], kin["y"], kin["vx"], kin["vy"]
+        np.subtract(g, mine, out=g)
+        if body:
+            np.multiply(g, own[..., 0:1, None].conj().astype(np.complex64), out=g)
+        half = lay.neighbour_size // 2
+        nbc = obs_c[..., lay.neighbour_start // 2:lay.obstacle_start // 2].reshape(b, n, n - 1, half)
+        nbc[..., :_MSG] = g
+        nb = obs[..., lay.neighbour_start:lay.obstacle_start].reshape(b, n, n - 1, lay.neighbour_size)
+        nb[..., 2 * _MSG] = (st.step[:, None, None] - held).astype(np.float32) \
+            * np.float32(cfg.control_period)
+        nb[..., 2 * _MSG + 1] = _offdiag(st.link)
+        if lay.num_obstacles and not self.obstacles.shape[0]:
+            obs[..., lay.obstacle_start:] = 0.0
+        elif lay.num_obstacles:
+            blk = self._obstacle_block(kin["x"], kin["y"])
+            if body:
+                ox, oy = blk[..., 0].copy(), blk[..., 1]
+                cc, ss = c[..., None], s[..., None]
+                blk[..., 0] = cc * ox + ss * oy
+                blk[..., 1] = cc * oy - ss * ox
+            obs[..., lay.obstacle_start:] = blk.reshape(b, n, -1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            np.minimum(obs, self.obs_high, out=obs)
+            np.maximum(obs, self.obs_low, out=obs)
+        return obs
 
     def _obstacle_block(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
         k = self.layout.num_obstacles
@@ -403,3 +463,11 @@ class Core:
         """Target slot of every vehicle (B, N, 2) in the world frame, now."""
         ref = self.scenario.reference(self.time())
         return ref.slots(self.state.delta)[0]
+
+
+def _offdiag(a: np.ndarray) -> np.ndarray:
+    """(B, N, N, ...) -> (B, N, N-1, ...): drop j == i, keeping the others in index order."""
+    b, n = a.shape[0], a.shape[1]
+    rest = a.shape[3:]
+    flat = a.reshape((b, n * n) + rest)[:, 1:]
+    return flat.reshape((b, n - 1, n + 1) + rest)[:, :, :n].reshape((b, n, n - 1) + rest)

@@ -51,9 +51,11 @@ class VehicleParams:
     Do & Pan line of work (MODEL.md section 1). Actuator limits are derived from a wanted top
     surge speed and a wanted steady yaw rate: ``tau_u_max = Xu * u_max`` and
     ``tau_r_max = Nr * r_max`` (steady state of the u' and r' equations without coupling).
-    With the defaults the top speed is 2.0 m/s (140 N) and the steady turn rate at full
-    torque is about 0.4 rad/s at cruise speed (the (m1 - m2) u v coupling reduces it);
-    ``tests/test_dynamics.py`` checks both with a turning test.
+    With the defaults the top speed is 2.0 m/s (140 N) and the yaw torque limit 25 N m. A
+    turning test (full torque at 105 N of thrust, ``tests/test_dynamics.py``) settles at
+    r ~ 0.66 rad/s on a ~0.9 m radius with strong outward sway: the (m1 - m2) u v Munk term
+    (m2 > m1) makes this hull directionally unstable and tightens turns, so small torques
+    already turn it hard; a controller should use a fraction of the limit.
 
     Attributes:
         m1, m2: surge and sway mass including added mass (kg).

@@ -47,11 +47,11 @@ class UUVFormationEnv(ParallelEnv):
     index                 quantity                                                units
     ====================  ======================================================  ===========
     0-1                   cos psi, sin psi                                        -
-    2-4                   u, v, r                                                 m/s, rad/s
-    5-6                   own slot error p_i - slot_i                             m
-    7-8                   own slot error rate                                     m/s
-    9-10                  slot velocity (reference velocity f(t))                 m/s
-    11-12                 slot acceleration (f'(t))                               m/s^2
+    2-3                   own slot error p_i - slot_i                             m
+    4-5                   own slot error rate                                     m/s
+    6-7                   slot velocity (reference velocity f(t))                 m/s
+    8-9                   slot acceleration (f'(t))                               m/s^2
+    10-12                 u, v, r                                                 m/s, rad/s
     13                    pinned to the reference (0/1)                           -
     14 + 10k ...          neighbour k: relative position, relative velocity,      m, m/s,
                           its slot error, error rate, message age, link flag      s, -
@@ -131,8 +131,7 @@ class UUVFormationEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         self._needs_reset = False
         self._trail = [self.core.state.phys[:2, 0].T.copy()]
-        infos = {a: self._base_info(i) for i, a in enumerate(self.agents)}
-        return self._obs_dict(obs[0]), infos
+        return self._obs_dict(obs[0]), self._infos()
 
     def step(self, actions: dict[str, Any]):
         if self._needs_reset:
@@ -145,15 +144,15 @@ class UUVFormationEnv(ParallelEnv):
         rewards = {ag: float(res.reward[0, i]) for i, ag in enumerate(agents)}
         terms = {ag: terminated for ag in agents}
         truncs = {ag: truncated for ag in agents}
-        infos = {}
+        infos = self._infos()
+        terms_now = {k: v[0].tolist() for k, v in res.terms.items()}
         for i, ag in enumerate(agents):
-            info = self._base_info(i)
-            info["reward_terms"] = {k: float(v[0, i]) for k, v in res.terms.items()}
+            info = infos[ag]
+            info["reward_terms"] = {k: v[i] for k, v in terms_now.items()}
             if truncated:
                 info["TimeLimit.truncated"] = True
             if terminated:
                 info["reason"] = res.reason[0]
-            infos[ag] = info
         if terminated or truncated:
             from .planning import formation_error_free
             free = formation_error_free(self.core.state.phys[:2, 0].T, self.core.task)
@@ -180,6 +179,8 @@ class UUVFormationEnv(ParallelEnv):
             raise ValueError(f"actions is missing agent(s) {missing}: every live agent must act")
         out = np.zeros((len(self.possible_agents), 2))
         for name, act in actions.items():
+            if act is None:
+                raise TypeError(f"action of {name}: expected 2 numbers, got None")
             try:
                 arr = np.asarray(act, dtype=np.float64)
             except (TypeError, ValueError):
@@ -195,14 +196,17 @@ class UUVFormationEnv(ParallelEnv):
     def _obs_dict(self, obs: np.ndarray) -> dict[str, np.ndarray]:
         return {a: obs[i].copy() for i, a in enumerate(self.possible_agents)}
 
-    def _base_info(self, i: int) -> dict[str, Any]:
+    def _infos(self) -> dict[str, dict[str, Any]]:
+        """A fresh, mutable info dict per agent: team metrics plus the agent's own."""
         st = self.core.state
-        info = st.metrics.summary(0)
-        info["slot_error"] = float(np.hypot(*(st.phys[:2, 0, i] - self.core.slots_world()[0, i])))
-        info["path_length"] = float(st.metrics.path[0, i])
-        info["time"] = float(self.core.time()[0])
-        info["group"] = int(st.group[0, i])
-        return info
+        team = st.metrics.summary(0)
+        team["time"] = float(self.core.time()[0])
+        err = st.phys[:2, 0].T - self.core.slots_world()[0]
+        slot_error = np.hypot(err[:, 0], err[:, 1]).tolist()
+        path = st.metrics.path[0].tolist()
+        group = st.group[0].tolist()
+        return {a: {**team, "slot_error": slot_error[i], "path_length": path[i], "group": group[i]}
+                for i, a in enumerate(self.possible_agents)}
 
     def state(self) -> np.ndarray:
         """Global state for centralised critics (see ``Core.global_state``)."""
@@ -220,7 +224,7 @@ class UUVFormationEnv(ParallelEnv):
         if self._renderer is None:
             self._renderer = Renderer(self.config.render_size, self.config.render_size)
         st = self.core.state
-        known = st.known[0, :, :, :2].copy()
+        known = self.core.known()[0, :, :, :2].astype(np.float64)
         view = RenderView(
             positions=st.phys[:2, 0].T.copy(), headings=st.phys[2, 0].copy(),
             slots=self.core.slots_world()[0], trails=np.array(self._trail) if self._trail else None,

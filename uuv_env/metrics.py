@@ -108,26 +108,28 @@ def new_metrics(b: int, n: int, k: int = 0, into: Metrics | None = None, at: int
     return into
 
 
-def update_metrics(m: Metrics, cfg, prev_xy: np.ndarray, phys: np.ndarray, msg: np.ndarray,
+def update_metrics(m: Metrics, cfg, prev_xy: np.ndarray, kin: dict[str, np.ndarray],
                    dist: np.ndarray, obstacles: np.ndarray, t: np.ndarray, ref,
                    action: np.ndarray) -> dict[str, np.ndarray]:
     """Update ``m`` in place after a step and return the reward terms (B, N) by name.
 
-    ``msg`` is this step's broadcast (B, N, 8): columns 4:6 hold each vehicle's slot error.
+    ``kin`` holds this step's positions ``x, y`` and slot errors ``ex, ey`` (B, N).
     """
-    x, y = phys[0], phys[1]
-    step_len = np.hypot(x - prev_xy[0], y - prev_xy[1])
-    m.path += step_len
+    x, y = kin["x"], kin["y"]
+    sx, sy = x - prev_xy[0], y - prev_xy[1]
+    m.path += np.sqrt(sx * sx + sy * sy)
     rel = ref.to_formation_frame(np.stack([x, y], -1))
-    m.path_rel += np.hypot(*(rel - m.prev_rel).transpose(2, 0, 1)).sum(axis=1)
+    d_rel = rel - m.prev_rel
+    m.path_rel += np.sqrt(d_rel[..., 0] ** 2 + d_rel[..., 1] ** 2).sum(axis=1)
     m.prev_rel = rel
-    err_vec = msg[..., 4:6]
-    err_i = np.hypot(err_vec[..., 0], err_vec[..., 1])
-    m.error = np.sqrt(np.mean(err_i * err_i, axis=1))
+    ex, ey = kin["ex"], kin["ey"]
+    err2 = ex * ex + ey * ey
+    err_i = np.sqrt(err2)
+    m.error = np.sqrt(np.mean(err2, axis=1))
     m.error_sum += m.error
     m.steps += 1
     n = x.shape[1]
-    sep = dist + np.where(np.eye(n, dtype=bool), np.inf, 0.0)[None]
+    sep = dist + _diag_inf(n)
     m.min_sep = sep.min(axis=(1, 2))
     m.min_sep_episode = np.minimum(m.min_sep_episode, m.min_sep)
     # collisions: count the start of each contact
@@ -161,3 +163,13 @@ def update_metrics(m: Metrics, cfg, prev_xy: np.ndarray, phys: np.ndarray, msg: 
         "collision": -cfg.w_collision * hits,
         "formed": np.broadcast_to(cfg.w_formed * formed_now[:, None], err_i.shape).astype(float),
     }
+
+
+_DIAG: dict[int, np.ndarray] = {}
+
+
+def _diag_inf(n: int) -> np.ndarray:
+    """(N, N) with inf on the diagonal and 0 elsewhere (cached)."""
+    if n not in _DIAG:
+        _DIAG[n] = np.where(np.eye(n, dtype=bool), np.inf, 0.0)
+    return _DIAG[n]

@@ -6,11 +6,11 @@ Every vehicle gets the same fixed-size vector (N = number of vehicles, K = obsta
 block        field                   quantity                                               units
 ==========  ======================  =====================================================  ========
 own          heading                 cos psi, sin psi (world frame)                          -
-own          body_velocity           u, v, r                                                 m/s, rad/s
 own          slot_error              e_i = p_i - slot_i                                      m
 own          slot_error_rate         v_i - slot velocity                                     m/s
 own          slot_velocity           velocity of the own slot (reference velocity f(t))      m/s
 own          slot_acceleration       acceleration of the own slot (f'(t))                    m/s^2
+own          body_velocity           u, v, r                                                 m/s, rad/s
 own          pinned                  1 if the vehicle is pinned to the reference             -
 neighbour k  rel_position            p_j(t - tau) - p_i(t)                                   m
 neighbour k  rel_velocity            v_j(t - tau) - v_i(t)                                   m/s
@@ -26,26 +26,25 @@ obstacle k   present                 1 if this entry is an obstacle, 0 = padding
 Neighbour blocks list the other vehicles in increasing index order (vehicle i skips itself);
 obstacle blocks are sorted by distance to the surface. Vector quantities are expressed in the
 configured frame: ``"body"`` (x forward, y to port of vehicle i, the default) or ``"world"``.
-Values are clipped to the published bounds.
+Values are clipped to the published bounds. Every 2-D vector starts at an even index and every
+block has an even width, so the core can fill the vector as complex64 pairs (x + iy).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
 __all__ = ["ObservationLayout", "OWN_FIELDS", "NEIGHBOUR_FIELDS", "OBSTACLE_FIELDS"]
 
-OWN_FIELDS = (("heading", 2), ("body_velocity", 3), ("slot_error", 2), ("slot_error_rate", 2),
-              ("slot_velocity", 2), ("slot_acceleration", 2), ("pinned", 1))
+OWN_FIELDS = (("heading", 2), ("slot_error", 2), ("slot_error_rate", 2), ("slot_velocity", 2),
+              ("slot_acceleration", 2), ("body_velocity", 3), ("pinned", 1))
 NEIGHBOUR_FIELDS = (("rel_position", 2), ("rel_velocity", 2), ("error", 2), ("error_rate", 2),
                     ("age", 1), ("link", 1))
 OBSTACLE_FIELDS = (("rel_position", 2), ("radius", 1), ("present", 1))
 
-# Fields holding 2-D vectors that are rotated into the body frame.
-_VECTOR_FIELDS = {"slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration",
-                  "rel_position", "rel_velocity", "error", "error_rate"}
 
 
 @dataclass(frozen=True)
@@ -66,39 +65,39 @@ class ObservationLayout:
     num_vehicles: int
     num_obstacles: int
 
-    @property
+    @cached_property
     def own(self) -> dict[str, slice]:
         return _slices(OWN_FIELDS, 0)
 
-    @property
+    @cached_property
     def own_size(self) -> int:
         return sum(w for _, w in OWN_FIELDS)
 
-    @property
+    @cached_property
     def neighbour(self) -> dict[str, slice]:
         return _slices(NEIGHBOUR_FIELDS, 0)
 
-    @property
+    @cached_property
     def neighbour_size(self) -> int:
         return sum(w for _, w in NEIGHBOUR_FIELDS)
 
-    @property
+    @cached_property
     def neighbour_start(self) -> int:
         return self.own_size
 
-    @property
+    @cached_property
     def obstacle(self) -> dict[str, slice]:
         return _slices(OBSTACLE_FIELDS, 0)
 
-    @property
+    @cached_property
     def obstacle_size(self) -> int:
         return sum(w for _, w in OBSTACLE_FIELDS)
 
-    @property
+    @cached_property
     def obstacle_start(self) -> int:
         return self.own_size + (self.num_vehicles - 1) * self.neighbour_size
 
-    @property
+    @cached_property
     def size(self) -> int:
         return self.obstacle_start + self.num_obstacles * self.obstacle_size
 
@@ -122,17 +121,6 @@ class ObservationLayout:
     def neighbour_index(n: int) -> np.ndarray:
         """(N, N-1) index of the vehicle in each neighbour block of each vehicle."""
         return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
-
-    def vector_x_columns(self) -> np.ndarray:
-        """Columns of the x components of every 2-D vector field (y is the next column)."""
-        cols = [self.own[f].start for f, _ in OWN_FIELDS if f in _VECTOR_FIELDS]
-        for k in range(self.num_vehicles - 1):
-            base = self.neighbour_start + k * self.neighbour_size
-            cols += [base + self.neighbour[f].start for f, _ in NEIGHBOUR_FIELDS if f in _VECTOR_FIELDS]
-        for k in range(self.num_obstacles):
-            base = self.obstacle_start + k * self.obstacle_size
-            cols.append(base + self.obstacle["rel_position"].start)
-        return np.array(cols, dtype=np.int64)
 
     def bounds(self, pos: float, vel: float, age: float, rate: float = 5.0,
                acc: float = 10.0) -> tuple[np.ndarray, np.ndarray]:

@@ -262,7 +262,7 @@ class Renderer:
             import matplotlib.pyplot as plt
 
             backend = str(plt.get_backend()).lower()
-        except Exception:  # noqa: BLE001 - a broken GUI toolkit means headless
+        except Exception:
             return False
         return backend not in _NON_INTERACTIVE and "inline" not in backend
 
@@ -287,7 +287,7 @@ class Renderer:
                 self._window[1].set_data(frame)
             self._window[0].canvas.draw_idle()
             plt.pause(0.001)
-        except Exception as exc:  # noqa: BLE001 - never crash an episode over a window
+        except Exception as exc:
             warnings.warn(f"human rendering disabled: {exc}", RuntimeWarning, stacklevel=2)
             self._human_ok = False
 
