@@ -150,3 +150,24 @@ def test_presets_are_valid():
     """Catches a broken preset (e.g. the REMUS 100 one) at import time."""
     assert set(PRESETS) >= {"default", "remus100"}
     assert PRESETS["remus100"].u_max == pytest.approx(2.5)
+
+
+def test_default_step_is_accurate():
+    """Catches a default physics step too coarse for the model: 60 s of full-range random inputs
+    at dt = 0.1 s must stay within 1e-3 m of a 0.0025 s reference (EnvConfig docstring)."""
+    from uuv_env.config import EnvConfig
+    cfg = EnvConfig()
+    rng = np.random.default_rng(0)
+    s0 = np.stack([np.zeros((1, 10)), np.zeros((1, 10)), rng.uniform(-3, 3, (1, 10)),
+                   rng.uniform(0, 2, (1, 10)), np.zeros((1, 10)), np.zeros((1, 10))])
+    inputs = [np.stack([rng.uniform(-70, 140, (1, 10)), rng.uniform(-25, 25, (1, 10))])
+              for _ in range(600)]
+
+    def run(dt):
+        s = s0.copy()
+        for tau in inputs:
+            s = rk4(s, tau, dt, int(round(cfg.control_period / dt)), P)
+        return s
+
+    err = np.abs(run(cfg.dt) - run(0.0025))
+    assert err[:2].max() < 1e-3 and err[2].max() < 1e-4
