@@ -110,8 +110,11 @@ def main() -> None:
     args = ap.parse_args()
     min_time = 0.1 if args.quick else 1.0
     sizes = (1, 16) if args.quick else SIZES
-    results: dict = {"settings": {**SETTINGS, "num_vehicles": 9, "scenario": "keep-v0",
-                                  "dt": 0.05, "substeps": 2, "dtype": "float64"}}
+    cfg = make_config("keep-v0", **SETTINGS)
+    results: dict = {"settings": {**SETTINGS, "num_vehicles": cfg.num_vehicles, "scenario": "keep-v0",
+                                  "dt": cfg.dt, "control_period": cfg.control_period,
+                                  "substeps": cfg.substeps, "physics_dtype": "float64",
+                                  "obs_dtype": "float32"}}
     pz = bench_pettingzoo(min_time)
     print(f"PettingZoo ParallelEnv (B=1): {pz:,.0f} steps/s")
     results["pettingzoo_steps_per_s"] = pz
@@ -127,7 +130,7 @@ def main() -> None:
               f"fast RK4 alone {fast:12,.0f} | bare/core = {bare / rate:5.2f}x")
     results["batched"] = rows
     results["stage_ms_at_largest_B"] = {"B": sizes[-1], **stage_breakdown(core)}
-    print("stage breakdown (ms per step at B=%d):" % sizes[-1])
+    print(f"stage breakdown (ms per step at B={sizes[-1]}):")
     for k, v in results["stage_ms_at_largest_B"].items():
         if k != "B":
             print(f"  {k:28s} {v:8.3f}")

@@ -171,3 +171,16 @@ def test_default_step_is_accurate():
 
     err = np.abs(run(cfg.dt) - run(0.0025))
     assert err[:2].max() < 1e-3 and err[2].max() < 1e-4
+
+
+def test_rk4_result_does_not_depend_on_the_rest_of_the_batch():
+    """Catches batch-wide switches in the integrator: a fast-spinning vehicle elsewhere in the
+    batch must not change another vehicle's result by a single bit."""
+    rng = np.random.default_rng(5)
+    s = _random_state(rng, (4, 3))
+    tau = np.stack([rng.uniform(0, 140, (4, 3)), rng.uniform(-25, 25, (4, 3))])
+    alone = rk4(s[:, :1], tau[:, :1], 0.1, 1, P)
+    s2 = s.copy()
+    s2[5, 2, 1] = 9.0  # large yaw rate in another environment
+    together = rk4(s2, tau, 0.1, 1, P)
+    np.testing.assert_array_equal(together[:, :1], alone)

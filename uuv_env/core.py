@@ -118,6 +118,7 @@ class Core:
         self._planner_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._current_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.state: CoreState | None = None
+        self._kin: dict[str, np.ndarray] | None = None  # cache: kinematics of the last step
 
     # ------------------------------------------------------------------ reset
     def reset(self, seeds=None, mask: np.ndarray | None = None) -> np.ndarray:
@@ -139,7 +140,8 @@ class Core:
         idx = np.flatnonzero(mask)
         for b in idx:
             self._reset_one(st, int(b), seeds[b])
-        return self._observe(st)
+        self._kin = self._kinematics(st.phys, self.scenario.reference(self.time(st)), st.delta)
+        return self._observe(st, self._kin)
 
     def _empty_state(self) -> CoreState:
         b, n = self.num_envs, self.n
@@ -312,6 +314,7 @@ class Core:
         ref = self.scenario.reference(t)
         self._events(st, t)
         kin = self._kinematics(st.phys, ref, st.delta)
+        self._kin = kin
         msg = self._messages(kin)
         st.history[st.step & self._ring_mask, np.arange(self.num_envs)] = msg
         x, y = kin["x"], kin["y"]
@@ -461,8 +464,11 @@ class Core:
 
     def slots_world(self) -> np.ndarray:
         """Target slot of every vehicle (B, N, 2) in the world frame, now."""
-        ref = self.scenario.reference(self.time())
-        return ref.slots(self.state.delta)[0]
+        kin = self._kin
+        if kin is None or kin["x"].shape[0] != self.num_envs:
+            ref = self.scenario.reference(self.time())
+            return ref.slots(self.state.delta)[0]
+        return np.stack([kin["x"] - kin["ex"], kin["y"] - kin["ey"]], -1)
 
 
 def _offdiag(a: np.ndarray) -> np.ndarray:

@@ -161,15 +161,17 @@ _SMALL_ANGLE = 0.1
 def _rotate(c0: np.ndarray, s0: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """cos/sin of ``psi0 + d`` from cos/sin of ``psi0`` and the increment ``d``.
 
-    For ``|d| <= 0.1`` rad a degree-7 Taylor series is used (truncation below 3e-16); a larger
-    increment falls back to exact ``np.cos``/``np.sin``.
+    A degree-7 Taylor series for the increment (truncation below 3e-16 for ``|d| <= 0.1``);
+    elements with a larger increment are recomputed with ``np.cos``/``np.sin``. The choice is
+    made per element, so a vehicle's result never depends on the others in the batch.
     """
-    if d.size and float(np.max(np.abs(d))) > _SMALL_ANGLE:
-        cd, sd = np.cos(d), np.sin(d)
-    else:
-        d2 = d * d
-        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+    d2 = d * d
+    cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+    sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+    big = d2 > _SMALL_ANGLE * _SMALL_ANGLE
+    if big.any():
+        cd[big] = np.cos(d[big])
+        sd[big] = np.sin(d[big])
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 

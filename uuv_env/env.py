@@ -177,6 +177,14 @@ class UUVFormationEnv(ParallelEnv):
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions is missing agent(s) {missing}: every live agent must act")
+        try:
+            out = np.array([actions[a] for a in self.possible_agents], dtype=np.float64)
+            fast = out.shape == (len(self.possible_agents), 2) and bool(np.isfinite(out).all())
+        except (TypeError, ValueError):
+            fast = False
+        if fast:
+            return out
+        # Slow path: find the offending agent and say what was expected.
         out = np.zeros((len(self.possible_agents), 2))
         for name, act in actions.items():
             if act is None:

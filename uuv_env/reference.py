@@ -37,12 +37,15 @@ class ReferenceSample:
         rx = c * delta[..., 0] - s * delta[..., 1]
         ry = s * delta[..., 0] + c * delta[..., 1]
         w = self.omega[:, None]
-        pos = np.stack([self.position[:, None, 0] + rx, self.position[:, None, 1] + ry], axis=-1)
-        vel = np.stack([self.velocity[:, None, 0] - w * ry, self.velocity[:, None, 1] + w * rx],
-                       axis=-1)
+        shape = rx.shape + (2,)
+        pos, vel, acc = np.empty(shape), np.empty(shape), np.empty(shape)
+        pos[..., 0] = self.position[:, None, 0] + rx
+        pos[..., 1] = self.position[:, None, 1] + ry
+        vel[..., 0] = self.velocity[:, None, 0] - w * ry
+        vel[..., 1] = self.velocity[:, None, 1] + w * rx
         w2 = w * w
-        acc = np.stack([self.acceleration[:, None, 0] - w2 * rx,
-                        self.acceleration[:, None, 1] - w2 * ry], axis=-1)
+        acc[..., 0] = self.acceleration[:, None, 0] - w2 * rx
+        acc[..., 1] = self.acceleration[:, None, 1] - w2 * ry
         return pos, vel, acc
 
     def to_formation_frame(self, points: np.ndarray) -> np.ndarray:
