@@ -1,14 +1,13 @@
 """The reference trajectory ``c(t)`` that a formation follows (the paper's ``f(t)`` integrated).
 
-A reference sails at constant speed ``U`` along a heading that turns at a piecewise-constant
-rate: straight legs and circular arcs, joined without a jump in position, heading or speed
-(the acceleration jumps at the joints, as on any line-arc path). Everything is closed form and
-vectorised over a batch of times, because environments in a batch run at different times
-after auto-reset.
+A reference sails at constant speed ``U`` along a heading whose turn rate is piecewise constant
+with linear ramps between values (clothoid-like joints), so position, heading, turn rate and
+every slot's velocity are continuous. Sampling is vectorised over a batch of times, because
+environments in a batch run at different times after auto-reset.
 
 Formation frame: origin ``c(t)``, x axis along the heading ``theta(t)``. A slot with offset
 ``delta`` (formation frame) sits at ``c + R(theta) delta``; its velocity and acceleration are
-``c' + omega J R delta`` and ``c'' - omega^2 R delta`` (omega constant within a segment).
+``c' + omega J R delta`` and ``c'' + alpha J R delta - omega^2 R delta`` (alpha = omega').
 """
 
 from __future__ import annotations
@@ -30,6 +29,7 @@ class ReferenceSample:
     omega: np.ndarray  # (B,) rad/s
     velocity: np.ndarray  # (B, 2) m/s  (the paper's f(t))
     acceleration: np.ndarray  # (B, 2) m/s^2  (f'(t))
+    alpha: np.ndarray  # (B,) rad/s^2, rate of change of the turn rate
 
     def slots(self, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position, velocity and acceleration (B, N, 2) of slots ``delta`` (B, N, 2)."""
@@ -44,8 +44,9 @@ class ReferenceSample:
         vel[..., 0] = self.velocity[:, None, 0] - w * ry
         vel[..., 1] = self.velocity[:, None, 1] + w * rx
         w2 = w * w
-        acc[..., 0] = self.acceleration[:, None, 0] - w2 * rx
-        acc[..., 1] = self.acceleration[:, None, 1] - w2 * ry
+        al = self.alpha[:, None]
+        acc[..., 0] = self.acceleration[:, None, 0] - w2 * rx - al * ry
+        acc[..., 1] = self.acceleration[:, None, 1] - w2 * ry + al * rx
         return pos, vel, acc
 
     def to_formation_frame(self, points: np.ndarray) -> np.ndarray:
@@ -58,62 +59,93 @@ class ReferenceSample:
 
 @dataclass(frozen=True)
 class Reference:
-    """Constant-speed line-arc path.
+    """Constant-speed path whose turn rate is piecewise constant with linear ramps.
 
     Attributes:
         start: initial position (m).
         heading: initial heading (rad).
         speed: constant speed U (m/s).
-        segments: ``(duration s, turn rate rad/s)`` pairs; after the last one the path goes
-            straight on.
+        segments: ``(duration s, turn rate rad/s)`` pairs; after the last one the turn rate
+            returns to 0 and the path goes straight on.
+        ramp: time (s) over which the turn rate changes linearly at the start of each segment
+            (and after the last one). Without ramps the slots of a formation that turns with the
+            reference would jump in velocity by ``omega x offset`` at every joint.
+
+    Heading and turn rate are closed form (piecewise quadratic / linear). Positions come from a
+    table integrated once at construction (Simpson's rule, 0.02 s) plus a three-point Simpson
+    step inside the interval, accurate to ~1e-9 m; beyond the table the path is straight.
     """
 
     start: tuple[float, float] = (0.0, 0.0)
     heading: float = 0.0
     speed: float = 1.2
     segments: tuple[tuple[float, float], ...] = ()
+    ramp: float = 4.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.speed) and self.speed >= 0):
             raise ValueError(f"Reference.speed={self.speed!r}: expected a finite value >= 0")
+        if not (math.isfinite(self.ramp) and self.ramp >= 0):
+            raise ValueError(f"Reference.ramp={self.ramp!r}: expected a finite value >= 0")
         for k, (dur, rate) in enumerate(self.segments):
             if not (math.isfinite(dur) and dur > 0 and math.isfinite(rate)):
                 raise ValueError(f"Reference.segments[{k}]=({dur}, {rate}): expected duration > 0 "
                                  "and a finite turn rate")
-        t0, th0, p0 = [0.0], [self.heading], [np.array(self.start, dtype=float)]
-        for dur, rate in self.segments:
-            p, th = self._advance(p0[-1], th0[-1], rate, dur)
-            t0.append(t0[-1] + dur)
-            th0.append(th)
-            p0.append(p)
-        rates = [r for _, r in self.segments] + [0.0]
-        object.__setattr__(self, "_t0", np.array(t0))
-        object.__setattr__(self, "_th0", np.array(th0))
-        object.__setattr__(self, "_p0", np.array(p0))
-        object.__setattr__(self, "_rate", np.array(rates))
-
-    def _advance(self, p, th, rate, dt):
+        # pieces: start time, heading, rate and rate slope (alpha) at the start of each piece
+        t_p, th_p, w_p, a_p = [0.0], [self.heading], [0.0], [0.0]
+        t, th, w = 0.0, self.heading, 0.0
+        for dur, rate in list(self.segments) + [(math.inf, 0.0)]:
+            r = min(self.ramp, dur)
+            if r > 0 and rate != w:
+                alpha = (rate - w) / r
+                t_p.append(t), th_p.append(th), w_p.append(w), a_p.append(alpha)
+                th += w * r + 0.5 * alpha * r * r
+                t += r
+                dur -= r
+            w = rate
+            t_p.append(t), th_p.append(th), w_p.append(w), a_p.append(0.0)
+            if math.isfinite(dur):
+                th += w * dur
+                t += dur
+        object.__setattr__(self, "_tp", np.array(t_p))
+        object.__setattr__(self, "_thp", np.array(th_p))
+        object.__setattr__(self, "_wp", np.array(w_p))
+        object.__setattr__(self, "_ap", np.array(a_p))
+        # position table up to the start of the final straight piece
+        self_h = 0.02
+        t_end = t_p[-1]
+        n = int(math.ceil(t_end / self_h)) + 1
+        grid = np.arange(n + 1) * self_h
+        th_g, _, _ = self._angle(grid)
+        th_m, _, _ = self._angle(grid[:-1] + 0.5 * self_h)
         u = self.speed
-        if abs(rate) < 1e-12:
-            return p + u * dt * np.array([math.cos(th), math.sin(th)]), th
-        th1 = th + rate * dt
-        return p + (u / rate) * np.array([math.sin(th1) - math.sin(th), math.cos(th) - math.cos(th1)]), th1
+        inc = (u * self_h / 6.0) * np.stack([
+            np.cos(th_g[:-1]) + 4 * np.cos(th_m) + np.cos(th_g[1:]),
+            np.sin(th_g[:-1]) + 4 * np.sin(th_m) + np.sin(th_g[1:])], -1)
+        table = np.concatenate([np.zeros((1, 2)), np.cumsum(inc, axis=0)]) + np.array(self.start, float)
+        object.__setattr__(self, "_h", self_h)
+        object.__setattr__(self, "_table", table)
+
+    def _angle(self, t: np.ndarray):
+        k = np.searchsorted(self._tp, t, side="right") - 1
+        tau = t - self._tp[k]
+        w0, a = self._wp[k], self._ap[k]
+        return self._thp[k] + w0 * tau + 0.5 * a * tau * tau, w0 + a * tau, a
 
     def __call__(self, t: np.ndarray) -> ReferenceSample:
         """Sample at times ``t`` (B,) in seconds (t < 0 is treated as 0)."""
         t = np.maximum(np.asarray(t, dtype=float), 0.0)
-        k = np.searchsorted(self._t0, t, side="right") - 1
-        tau = t - self._t0[k]
-        w = self._rate[k]
-        th = self._th0[k] + w * tau
+        th, w, alpha = self._angle(t)
         u = self.speed
-        straight = np.abs(w) < 1e-12
-        safe_w = np.where(straight, 1.0, w)
-        s0, c0 = np.sin(self._th0[k]), np.cos(self._th0[k])
-        s1, c1 = np.sin(th), np.cos(th)
-        dx = np.where(straight, u * tau * c0, (u / safe_w) * (s1 - s0))
-        dy = np.where(straight, u * tau * s0, (u / safe_w) * (c0 - c1))
-        pos = self._p0[k] + np.stack([dx, dy], axis=-1)
+        h, table = self._h, self._table
+        k = np.minimum((t / h).astype(np.int64), len(table) - 1)
+        t0 = k * h
+        th0, _, _ = self._angle(t0)
+        thm, _, _ = self._angle(0.5 * (t0 + t))
+        c1, s1 = np.cos(th), np.sin(th)
+        step = (u * (t - t0) / 6.0)[:, None] * np.stack([
+            np.cos(th0) + 4 * np.cos(thm) + c1, np.sin(th0) + 4 * np.sin(thm) + s1], -1)
+        pos = table[k] + step
         vel = u * np.stack([c1, s1], axis=-1)
         acc = (u * w)[:, None] * np.stack([-s1, c1], axis=-1)
-        return ReferenceSample(pos, th, w, vel, acc)
+        return ReferenceSample(pos, th, w, vel, acc, alpha)

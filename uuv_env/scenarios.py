@@ -122,7 +122,8 @@ class KeepScenario(Scenario):
 
     N vehicles (default 9) start within ~1 m of their slots of a wedge (8 m spacing, apex
     forward) and must hold it while the reference sails at 1.2 m/s: 15 s straight, a 20 s
-    left turn at 0.02 rad/s, 10 s straight, a 20 s right turn, then straight. The formation
+    left turn at 0.02 rad/s, 10 s straight, a 20 s right turn, then straight (turn rates ramp
+    over 4 s, so slot velocities are continuous). The formation
     turns with the reference (fixed rotation in the formation frame, scale fixed at 1, centroid
     on the reference point), so the outer vehicles must speed up in turns. No reassignment
     (planner ``fixed``), no obstacles. Episode: 900 steps of 0.1 s (90 s).
