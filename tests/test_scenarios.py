@@ -42,7 +42,9 @@ def test_reference_is_continuous_and_consistent():
     delta = np.tile(np.array([[5.0, -3.0]]), (len(t), 1, 1))
     pos, vel, acc = s.slots(delta)
     np.testing.assert_allclose(np.gradient(pos[:, 0], dt, axis=0)[1:-1], vel[1:-1, 0], atol=2e-3)
-    np.testing.assert_allclose(np.gradient(vel[:, 0], dt, axis=0)[1:-1], acc[1:-1, 0], atol=2e-3)
+    # accelerations match too, except at the few samples straddling a ramp joint (alpha jumps)
+    bad = np.abs(np.gradient(vel[:, 0], dt, axis=0)[1:-1] - acc[1:-1, 0]) > 2e-3
+    assert bad.any(axis=-1).sum() <= 2 * len(ref._tp)
     # slot velocities are continuous (ramped turn rates): no jump bigger than a smooth step
     assert np.abs(np.diff(vel[:, 0], axis=0)).max() < 5e-3
     # positions agree with a fine numerical integration of U (cos th, sin th)
