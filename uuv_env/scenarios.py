@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .config import EnvConfig
-from .planning import FormationTask, SubFormation
+from .task import FormationTask, SubFormation
 from .reference import Reference
 from .shapes import make_shape
 
