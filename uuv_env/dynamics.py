@@ -189,12 +189,13 @@ class _Coefficients:
         self.inv_m3 = 1.0 / p.m3
 
 
-def _body_rates(u, v, r, fu, fr, k: _Coefficients):
-    """u', v', r' given the forcing terms fu = tau_u / m1 and fr = tau_r / m3."""
+def _stage(u, v, r, c, s, fu, fr, k: _Coefficients):
+    """One RK4 stage: (x', y', u', v', r', psi') at body rates (u, v, r) and heading cos/sin,
+    given the forcing terms fu = tau_u / m1 and fr = tau_r / m3."""
     du = k.vr_u * (v * r) - k.u_u * u + fu
     dv = -k.ur_v * (u * r) - k.v_v * v
     dr = k.uv_r * (u * v) - k.r_r * r + fr
-    return du, dv, dr
+    return u * c - v * s, u * s + v * c, du, dv, dr, r
 
 
 def rk4(
@@ -220,34 +221,17 @@ def rk4(
     hh = 0.5 * h
     w = h / 6.0
     for _ in range(substeps):
-        # stage 1
-        du1, dv1, dr1 = _body_rates(u, v, r, fu, fr, k)
-        dx1 = u * c - v * s
-        dy1 = u * s + v * c
-        # stage 2
-        u2, v2, r2 = u + hh * du1, v + hh * dv1, r + hh * dr1
-        c2, s2 = _rotate(c, s, hh * r)
-        du2, dv2, dr2 = _body_rates(u2, v2, r2, fu, fr, k)
-        dx2 = u2 * c2 - v2 * s2
-        dy2 = u2 * s2 + v2 * c2
-        # stage 3
-        u3, v3, r3 = u + hh * du2, v + hh * dv2, r + hh * dr2
-        c3, s3 = _rotate(c, s, hh * r2)
-        du3, dv3, dr3 = _body_rates(u3, v3, r3, fu, fr, k)
-        dx3 = u3 * c3 - v3 * s3
-        dy3 = u3 * s3 + v3 * c3
-        # stage 4
-        u4, v4, r4 = u + h * du3, v + h * dv3, r + h * dr3
-        c4, s4 = _rotate(c, s, h * r3)
-        du4, dv4, dr4 = _body_rates(u4, v4, r4, fu, fr, k)
-        dx4 = u4 * c4 - v4 * s4
-        dy4 = u4 * s4 + v4 * c4
-        dpsi = w * (r + 2.0 * (r2 + r3) + r4)
-        x = x + w * (dx1 + 2.0 * (dx2 + dx3) + dx4)
-        y = y + w * (dy1 + 2.0 * (dy2 + dy3) + dy4)
-        u = u + w * (du1 + 2.0 * (du2 + du3) + du4)
-        v = v + w * (dv1 + 2.0 * (dv2 + dv3) + dv4)
-        r = r + w * (dr1 + 2.0 * (dr2 + dr3) + dr4)
+        # k1 at the start; k2, k3 at half steps along k1, k2; k4 at a full step along k3.
+        k1 = _stage(u, v, r, c, s, fu, fr, k)
+        k2 = _stage(u + hh * k1[2], v + hh * k1[3], r + hh * k1[4], *_rotate(c, s, hh * r), fu, fr, k)
+        k3 = _stage(u + hh * k2[2], v + hh * k2[3], r + hh * k2[4], *_rotate(c, s, hh * k2[5]), fu, fr, k)
+        k4 = _stage(u + h * k3[2], v + h * k3[3], r + h * k3[4], *_rotate(c, s, h * k3[5]), fu, fr, k)
+        x = x + w * (k1[0] + 2.0 * (k2[0] + k3[0]) + k4[0])
+        y = y + w * (k1[1] + 2.0 * (k2[1] + k3[1]) + k4[1])
+        u = u + w * (k1[2] + 2.0 * (k2[2] + k3[2]) + k4[2])
+        v = v + w * (k1[3] + 2.0 * (k2[3] + k3[3]) + k4[3])
+        r = r + w * (k1[4] + 2.0 * (k2[4] + k3[4]) + k4[4])
+        dpsi = w * (k1[5] + 2.0 * (k2[5] + k3[5]) + k4[5])
         psi = psi + dpsi
         c, s = _rotate(c, s, dpsi)
     if current is not None:
