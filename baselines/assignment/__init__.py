@@ -15,9 +15,9 @@ Ant Colony System, eq. 15, 18-19, Table 1 parameters), ``"pso"`` (random-key PSO
 heuristics accept ``local_search`` (False, True = 2-opt the final best, "iteration").
 
 ``as_assigner(name, **params)`` wraps a solver as a ``uuv_env.planning.Assigner`` and
-``register_planners()`` (called on import) registers the planners "iaco", "aco", "pso" and
-"greedy" (``JointPlanner`` with that assigner) with ``uuv_env.planning``; the environment
-itself never imports this package.
+``register_planners()`` (called on import) registers the planners "iaco", "iaco-2opt", "aco",
+"pso" and "greedy" (``JointPlanner`` with that assigner) with ``uuv_env.planning``; the
+environment itself never imports this package.
 """
 
 from __future__ import annotations
@@ -43,7 +43,8 @@ PLANNER_SOLVERS: tuple[str, ...] = ("iaco", "aco", "pso", "greedy")
 """Solvers registered as ``uuv_env.planning`` planners by :func:`register_planners`."""
 
 __all__ = [
-    "LOCAL_SEARCH_MODES", "PLANNER_SOLVERS", "SOLVERS", "AssignmentResult", "as_assigner",
+    "LOCAL_SEARCH_MODES", "PLANNER_CONFIGS", "PLANNER_SOLVERS", "SOLVERS", "AssignmentResult",
+    "SolverAssigner", "as_assigner",
     "register_planners", "solve", "two_opt", "validate_cost",
 ]
 
@@ -60,44 +61,60 @@ def solve(name: str, cost: np.ndarray, rng: np.random.Generator,
     return _solver(name)(cost, rng, **params)
 
 
-def as_assigner(name: str, **params: object) -> Callable[[np.ndarray, np.random.Generator],
-                                                         np.ndarray]:
-    """An ``Assigner`` (cost, rng) -> perm (n,) running solver ``name`` with ``params``.
+class SolverAssigner:
+    """Picklable ``Assigner`` (cost, rng) -> perm (n,) that runs solver ``name`` with ``params``
+    (a plain closure would make environments using these planners unpicklable)."""
 
-    The parameters are checked once here, on a 2 x 2 problem, so a typo fails at
-    construction rather than inside a planner.
-    """
-    fn = _solver(name)
-    fn(np.array([[0.0, 1.0], [1.0, 0.0]]), np.random.default_rng(0), **params)
+    def __init__(self, name: str, **params: object) -> None:
+        self.name = name
+        self.params = dict(params)
+        # Check the parameters once, on a 2 x 2 problem, so a typo fails at construction.
+        _solver(name)(np.array([[0.0, 1.0], [1.0, 0.0]]), np.random.default_rng(0), **params)
 
-    def assigner(cost: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        return fn(cost, rng, **params).perm
+    def __call__(self, cost: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        return _solver(self.name)(cost, rng, **self.params).perm
 
-    assigner.__name__ = f"{name}_assigner"
-    assigner.__doc__ = f"Assigner running baselines.assignment solver {name!r} with {params!r}."
-    return assigner
+    def __repr__(self) -> str:
+        return f"SolverAssigner({self.name!r}, **{self.params!r})"
 
 
-def _factory(name: str):
-    def make():
+def as_assigner(name: str, **params: object) -> SolverAssigner:
+    """An ``Assigner`` running solver ``name`` with ``params`` (checked at construction)."""
+    return SolverAssigner(name, **params)
+
+
+#: Planner name -> (solver, parameters). "iaco" is the paper's algorithm (Table 1 parameters,
+#: early stop after 30 idle iterations); "iaco-2opt" adds a pairwise-swap local search on every
+#: iteration's best ant, which reaches the exact optimum far more often at n >= 20
+#: (benchmarks/results/bench_assignment.md).
+PLANNER_CONFIGS: dict[str, tuple[str, dict]] = {
+    "iaco": ("iaco", {}), "iaco-2opt": ("iaco", {"local_search": "iteration"}),
+    "aco": ("aco", {}), "pso": ("pso", {}), "greedy": ("greedy", {}),
+}
+
+
+class _PlannerFactory:
+    """Picklable factory: ``JointPlanner(name, SolverAssigner(solver, **params))``."""
+
+    def __init__(self, name: str) -> None:
+        self.name = name
+
+    def __call__(self):
         from uuv_env.planning import JointPlanner
 
-        return JointPlanner(name, as_assigner(name))
-
-    make.__name__ = f"make_{name}_planner"
-    return make
+        solver, params = PLANNER_CONFIGS[self.name]
+        return JointPlanner(self.name, SolverAssigner(solver, **params))
 
 
 def register_planners() -> None:
-    """Register "iaco", "aco", "pso", "greedy" as ``uuv_env.planning`` planners.
+    """Register the planners of ``PLANNER_CONFIGS`` with ``uuv_env.planning``.
 
-    Each factory returns ``JointPlanner(name, as_assigner(name))`` with the solver's
-    default parameters. ``uuv_env.planning`` is imported here, not at module level.
+    ``uuv_env.planning`` is imported here, not at module level.
     """
     from uuv_env.planning import register_planner
 
-    for name in PLANNER_SOLVERS:
-        register_planner(name, _factory(name))
+    for name in PLANNER_CONFIGS:
+        register_planner(name, _PlannerFactory(name))
 
 
 register_planners()
