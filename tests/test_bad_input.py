@@ -129,12 +129,17 @@ def test_given_adjacency_validated():
     ok.reset(seed=0)
 
 
-def test_physics_blowup_ends_episode_with_reason():
-    """Catches NaN observations after a non-finite physics state: the episode must end."""
+@pytest.mark.parametrize("rows,value", [([5], 1e308), ([3, 5], 1e200), ([3], 1e7)])
+def test_physics_blowup_ends_episode_with_reason(rows, value):
+    """Catches NaN observations after a physics blow-up: the episode must end for all
+    vehicles with the reason in info, and no observation may be NaN (even when the last
+    finite state overflows float32)."""
     e = _ready()
-    e.core.state.phys[5, 0, 3] = 1e308  # a yaw rate that overflows in the next step
+    for row in rows:
+        e.core.state.phys[row, 0, 3] = value
     obs, rew, term, trunc, info = e.step(_zeros(e))
     assert all(term.values())
-    assert info["uuv_0"]["reason"] == "non_finite_state"
+    assert info["uuv_0"]["reason"] in ("non_finite_state", "state_out_of_bounds")
     assert all(np.all(np.isfinite(o)) for o in obs.values())
+    assert all(e.observation_space(a).contains(o) for a, o in obs.items())
     assert e.agents == []

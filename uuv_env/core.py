@@ -36,6 +36,7 @@ __all__ = ["Core", "CoreState", "StepResult"]
 
 _MSG = len(comms.MESSAGE_FIELDS) // 2  # complex64 entries: 2-D vectors packed as x + iy
 _RING_MARGIN = 8
+_STATE_LIMIT = 1e6  # |x|, |y| in m, speeds in m/s, rates in rad/s: beyond this is a blow-up
 
 
 @dataclass
@@ -300,12 +301,18 @@ class Core:
         tau = self._inputs(st, a)
         with np.errstate(over="ignore", invalid="ignore"):
             phys = rk4(st.phys, tau, cfg.dt, cfg.substeps, self.params, self._current(st))
-        finite = np.all(np.isfinite(phys), axis=(0, 2))
+        # A blow-up (non-finite, or beyond any physical magnitude) ends that environment; the
+        # state stays at the last good one, so observations stay finite.
+        with np.errstate(invalid="ignore"):
+            finite = np.all(np.isfinite(phys), axis=(0, 2))
+            sane = np.all(np.abs(phys) < _STATE_LIMIT, axis=(0, 2))
         reason = [""] * self.num_envs
-        if not finite.all():
-            phys[:, ~finite] = st.phys[:, ~finite]
-            for b in np.flatnonzero(~finite):
-                reason[b] = "non_finite_state"
+        bad = ~(finite & sane)
+        if bad.any():
+            phys[:, bad] = st.phys[:, bad]
+            for b in np.flatnonzero(bad):
+                reason[b] = "non_finite_state" if not finite[b] else "state_out_of_bounds"
+        finite = ~bad
         prev_xy = st.phys[:2].copy()
         st.phys = phys
         st.last_action = np.clip(a, -1.0, 1.0)
@@ -424,9 +431,10 @@ class Core:
                 blk[..., 0] = cc * ox + ss * oy
                 blk[..., 1] = cc * oy - ss * ox
             obs[..., lay.obstacle_start:] = blk.reshape(b, n, -1)
+        # fmin/fmax (unlike minimum/clip) also map NaN to a bound: never a NaN observation.
         with np.errstate(over="ignore", invalid="ignore"):
-            np.minimum(obs, self.obs_high, out=obs)
-            np.maximum(obs, self.obs_low, out=obs)
+            np.fmin(obs, self.obs_high, out=obs)
+            np.fmax(obs, self.obs_low, out=obs)
         return obs
 
     def _obstacle_block(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
