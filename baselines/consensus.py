@@ -1,0 +1,404 @@
+"""Delayed consensus formation controller (paper eq. 3-6, corrected; MODEL.md section 5).
+
+The law, in error coordinates ``e_i = p_i - slot_i`` (m), with ``M = w L + beta B``
+(``L`` the graph Laplacian of the adjacency ``a_ij``, ``B = diag(b_i)`` the leader pinning,
+``w`` = ``coupling`` and ``beta`` = ``pinning_gain``, both 1 in the paper)::
+
+    e_i'' = - sum_j w a_ij [ (e_i - e_j)(t - tau_ij) + gamma (e_i' - e_j')(t - tau_ij) ]
+            - beta b_i (e_i + gamma e_i')(t - tau_i) - gamma e_i'(t - tau_i)           (1)
+
+plus the slot-acceleration feed-forward, i.e. ``e'' = -M e(t - tau) - gamma (I + M) e'(t - tau)``
+for a uniform delay. The ``-gamma e_i'`` term is the paper's ``-gamma (v_i - f)``: every vehicle
+knows the reference velocity (it is in its observation). Per eigenvalue lambda of ``M`` the
+characteristic equation is ``s^2 + exp(-s tau) (gamma (1 + lambda) s + lambda) = 0`` and the
+network is stable for a uniform delay below (eq. 5-6 with the sign inside omega corrected)::
+
+    tau*(lambda) = arctan((1 + lambda) gamma omega / lambda) / omega,
+    omega^2 = ((1 + lambda)^2 gamma^2 + sqrt((1 + lambda)^4 gamma^4 + 4 lambda^2)) / 2,
+    tau*(0+) = pi / (2 gamma),    tau* = min over the eigenvalues = tau*(lambda_max)      (2)
+
+Two variants (``variant=``):
+
+- ``"delayed"``: the own terms are delayed like the neighbour terms, the form (2) covers. The
+  own error in each coupling term is looked up at that neighbour's message age in a
+  per-episode history of the vehicle's own observations; the pinning and damping terms use the
+  mean age of the linked neighbours' messages (equal to tau for a constant delay).
+- ``"current"``: the own state is used undelayed (the practical form; (2) is only a guide).
+
+Vehicle interface (MODEL.md section 5): the law drives the hand point ``h = p + L (cos psi,
+sin psi)``, which is exactly feedback-linearisable, towards the moving point
+``slot + L (cos chi_d, sin chi_d)``, ``chi_d`` = direction of the slot velocity plus the
+steady sideslip ``atan(m1 omega / Yv)`` of a vehicle turning at the slot's turn rate omega (from
+``v' = 0`` in the sway equation). So in straight motion and in steady turns the vehicle centre
+itself sits on its slot. The output is either the env's ``action_mode="accel"`` (the env applies
+the linearisation) or thrust and torque computed here with ``hand_point_thrust``, normalised
+and clipped to the actuator limits.
+
+Observability note: the broadcast message carries the neighbour's centre error, not its
+heading, so the neighbour's hand-point offset ``L (c_j - d_j)`` cannot be formed. The coupling
+uses the own hand-point error against the neighbours' centre errors. The offset vanishes in
+straight motion and steady turns, so every equilibrium is exact; along the track the law is
+exactly (1); across the track the neighbours' terms are low-passed by the heading dynamics
+(time constant about L / U), which leaves the own, exact terms dominant at the frequencies
+where (2) binds.
+
+Saturation (the default vehicle has little yaw authority, 25 N m, and is directionally
+unstable: the Munk moment ``(m1 - m2) u v`` grows with sway, so a saturated torque loses the
+heading for good). :meth:`ConsensusPolicy.tuned` therefore (a) saturates the feedback in a
+body-frame ellipse (``accel_limit``: along, across; the feed-forward is added on top),
+(b) saturates feedback plus avoidance fields in a larger ellipse (``envelope``), and (c) keeps
+the surge above ``min_speed`` (the hand point's zero dynamics need forward motion). With the
+paper's unit gains and no saturation the formation diverges on keep-v0 even without delay.
+Unsaturated (wide actuators, small control period), the full environment reproduces (2):
+convergent at 0.8 tau*, growing at 1.25 tau* (tests/test_consensus.py).
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from uuv_env import comms
+from uuv_env.config import EnvConfig
+from uuv_env.dynamics import VehicleParams, hand_point_thrust
+from uuv_env.observations import ObservationLayout
+
+from .policies import BatchPolicy, WorldObservation, decode_world, to_obs_frame
+
+__all__ = ["tau_star", "network_matrix", "delay_margin", "simulate_linear_network",
+           "ConsensusPolicy", "VARIANTS"]
+
+VARIANTS = ("delayed", "current")
+_HISTORY_SLACK = 200  # control steps of own history kept beyond the largest configured delay
+
+
+# ------------------------------------------------------------------ theory
+def tau_star(lam, gamma: float):
+    """Delay bound (2) (s) of one mode with eigenvalue ``lam`` >= 0 (scalar or array)."""
+    if gamma <= 0:
+        raise ValueError(f"gamma={gamma!r}: expected gamma > 0")
+    lam = np.asarray(lam, dtype=float)
+    if np.any(lam < -1e-9):
+        raise ValueError(f"eigenvalues {lam} must be >= 0 (M = wL + beta B is PSD)")
+    lam = np.maximum(lam, 0.0)
+    g2 = (1.0 + lam) ** 2 * gamma ** 2
+    omega = np.sqrt((g2 + np.sqrt(g2 * g2 + 4.0 * lam ** 2)) / 2.0)
+    with np.errstate(divide="ignore"):
+        phase = np.arctan2((1.0 + lam) * gamma * omega, lam)  # -> pi/2 as lam -> 0
+    out = phase / omega
+    return float(out) if out.ndim == 0 else out
+
+
+def network_matrix(adjacency, pinning, coupling: float = 1.0,
+                   pinning_gain: float = 1.0) -> np.ndarray:
+    """``M = coupling * L(adjacency) + pinning_gain * diag(pinning)`` (N, N)."""
+    a = np.asarray(adjacency, dtype=float)
+    b = np.asarray(pinning, dtype=float).reshape(-1)
+    if a.ndim != 2 or a.shape[0] != a.shape[1] or b.shape != (a.shape[0],):
+        raise ValueError(f"adjacency {a.shape} and pinning {b.shape}: expected (N, N) and (N,)")
+    return coupling * comms.laplacian(a) + pinning_gain * np.diag(b)
+
+
+def delay_margin(adjacency, pinning, gamma: float, coupling: float = 1.0,
+                 pinning_gain: float = 1.0) -> float:
+    """Largest uniform delay (s) for which the delayed network (1) is stable: bound (2).
+
+    The minimum of ``tau*(lambda)`` over the eigenvalues of ``M`` (a zero eigenvalue, e.g. the
+    consensus mode of an unpinned graph, contributes its limit ``pi / (2 gamma)``; that mode
+    then converges in velocity while its common position offset stays). ``M`` must be
+    symmetric (undirected links): (2) is derived for real eigenvalues.
+    """
+    m = network_matrix(adjacency, pinning, coupling, pinning_gain)
+    if not np.allclose(m, m.T, atol=1e-12):
+        raise ValueError("delay_margin: the adjacency must be symmetric (undirected links); "
+                         "bound (2) assumes real eigenvalues")
+    lam = np.linalg.eigvalsh(m)
+    return float(np.min(tau_star(lam, gamma)))
+
+
+def simulate_linear_network(m: np.ndarray, gamma: float, tau: float, e0: np.ndarray,
+                            v0: np.ndarray, t_end: float, steps_per_delay: int = 64,
+                            own_delayed: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Integrate the linear delayed network ``e'' = -M e(t-tau) - gamma (I+M) e'(t-tau)``.
+
+    A history buffer holds every past state; before t = 0 the state is the initial one (the
+    env's convention). The step is ``h = tau / steps_per_delay`` so the delayed sample is an
+    exact grid point, and the update is the trapezoid rule (second order). With
+    ``own_delayed=False`` the diagonal of the feedback uses the current state instead.
+
+    Args:
+        m: (N, N) network matrix; gamma: damping gain (1/s); tau: delay (s, > 0).
+        e0, v0: (N,) or (N, k) initial errors (m) and rates (m/s).
+        t_end: horizon (s).
+
+    Returns:
+        times (T,), errors (T, N[, k]) and rates (T, N[, k]) sampled every ``h``.
+    """
+    h = tau / steps_per_delay
+    n_steps = int(math.ceil(t_end / h))
+    d = int(steps_per_delay)
+    k_pos = -np.asarray(m, dtype=float)
+    k_vel = -gamma * (np.eye(len(m)) + np.asarray(m, dtype=float))
+    if own_delayed:
+        dp, dv = np.zeros_like(k_pos), np.zeros_like(k_vel)
+    else:  # move the diagonal (own) part onto the current state
+        dp, dv = np.diag(np.diag(k_pos)), np.diag(np.diag(k_vel))
+    op, ov = k_pos - dp, k_vel - dv
+    e = np.zeros((n_steps + 1,) + np.shape(e0))
+    v = np.zeros_like(e)
+    e[0], v[0] = e0, v0
+
+    def accel(j: int, e_now: np.ndarray, v_now: np.ndarray) -> np.ndarray:
+        j = max(j, 0)
+        return op @ e[j] + ov @ v[j] + dp @ e_now + dv @ v_now
+
+    for k in range(n_steps):  # Heun; the delayed part is an exact grid sample
+        a_k = accel(k - d, e[k], v[k])
+        e_p, v_p = e[k] + h * v[k], v[k] + h * a_k
+        a_p = accel(k + 1 - d, e_p, v_p)
+        v[k + 1] = v[k] + 0.5 * h * (a_k + a_p)
+        e[k + 1] = e[k] + 0.5 * h * (v[k] + v_p)
+    return np.arange(n_steps + 1) * h, e, v
+
+
+# ------------------------------------------------------------------ the policy
+def _perp(vec: np.ndarray) -> np.ndarray:
+    """Rotate 2-vectors (..., 2) by +90 degrees."""
+    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
+
+
+class ConsensusPolicy(BatchPolicy):
+    """The delayed consensus controller (1) on the hand points, as a :class:`BatchPolicy`.
+
+    Args:
+        config: the environment's config (topology, pinning, control period, action mode,
+            hand length, vehicle and observation frame are read from it).
+        gamma: damping gain of (1), 1/s.
+        coupling: ``w``, weight of every link ``a_ij`` (the paper: 1).
+        pinning_gain: ``beta``, weight of the leader pinning ``b_i`` (the paper: 1).
+        variant: ``"delayed"`` (own state delayed: the form bound (2) covers) or ``"current"``.
+        accel_limit: saturation (m/s^2) of the feedback acceleration (the feed-forward is added
+            on top): a number (norm) or ``(along, across)`` semi-axes of an ellipse in the body
+            frame (surge and yaw channels); the direction is kept. None = no saturation
+            (the actuators still clip).
+        sideslip_ff: aim the hand point along the slot velocity turned by the steady sideslip
+            of the slot's turn rate, so the centre (not the hand point) ends on the slot.
+        avoidance: optional :class:`baselines.avoidance.ObstacleAvoidance` (or any object with
+            ``target_shift(w) -> (shift, rate, acc)`` moving the tracked target and
+            ``acceleration(w)`` added after the saturation; world frame, SI units).
+        hand_length: L (m) of the hand point; default ``config.hand_length`` (in
+            ``action_mode="accel"`` it must equal it: the env linearises about that point).
+        envelope: body-frame ellipse (m/s^2, like ``accel_limit``) that saturates the saturated
+            feedback plus the avoidance fields together: the avoidance may exceed the formation
+            feedback but not the yaw authority; None = no such limit.
+        min_speed: surge speed (m/s) below which no further deceleration is commanded (the
+            hand point needs forward motion); None = no floor.
+        warn: emit a ``UserWarning`` when the configured maximum delay exceeds the margin.
+    """
+
+    def __init__(self, config: EnvConfig, gamma: float = 1.0, coupling: float = 1.0,
+                 pinning_gain: float = 1.0, variant: str = "delayed",
+                 accel_limit: float | None = None, sideslip_ff: bool = True,
+                 avoidance=None, hand_length: float | None = None,
+                 min_speed: float | None = None, envelope=None, warn: bool = True) -> None:
+        super().__init__(config.num_vehicles)
+        if variant not in VARIANTS:
+            raise ValueError(f"variant={variant!r}: expected one of {VARIANTS}")
+        if not gamma > 0 or coupling < 0 or pinning_gain < 0:
+            raise ValueError(f"gamma={gamma}, coupling={coupling}, pinning_gain={pinning_gain}: "
+                             "expected gamma > 0 and non-negative weights")
+        self.config = config
+        self.gamma, self.coupling, self.pinning_gain = float(gamma), float(coupling), float(pinning_gain)
+        self.variant = variant
+        self.accel_limit = accel_limit
+        self.sideslip_ff = sideslip_ff
+        self.avoidance = avoidance
+        self.min_speed = min_speed
+        self.envelope = envelope
+        self.params: VehicleParams = config.params
+        if hand_length is not None and config.action_mode == "accel" \
+                and abs(hand_length - config.hand_length) > 1e-12:
+            raise ValueError(f"hand_length={hand_length}: in action_mode='accel' the env "
+                             f"linearises about config.hand_length={config.hand_length}")
+        self.hand_length = float(config.hand_length if hand_length is None else hand_length)
+        self.period = float(config.control_period)
+        n = config.num_vehicles
+        self.layout = ObservationLayout(n, config.num_obstacles_obs)
+        self.others = ObservationLayout.neighbour_index(n)
+        self.adjacency = comms.static_adjacency(config.topology, n, config.adjacency)
+        self.pinning = comms.pinning_vector(config.pinned_indices, n)
+        self._a_nb = self.adjacency[np.arange(n)[:, None], self.others]  # (N, N-1) weights
+        self.margin = delay_margin(self.adjacency, self.pinning, self.gamma, self.coupling,
+                                   self.pinning_gain)
+        #: largest delay a message can have in the env: rounded up to whole control periods
+        self.max_delay = config.delay_steps_max * self.period
+        if warn and self.max_delay > self.margin:
+            warnings.warn(
+                f"configured maximum delay {self.max_delay:.3f} s (delay model "
+                f"{config.delay_model!r}, {config.max_delay:.3f} s rounded up to control periods) "
+                f"exceeds the consensus delay margin tau* = {self.margin:.3f} s "
+                f"(gamma={self.gamma}, coupling={self.coupling}, pinning_gain={self.pinning_gain},"
+                f" topology {config.topology!r}); the formation may oscillate or diverge",
+                UserWarning, stacklevel=2)
+        self.depth = config.delay_steps_max + 1 + _HISTORY_SLACK
+        self._hist: np.ndarray | None = None  # (H, B, N, 4) own hand error and rate, world
+        self._step: np.ndarray | None = None  # (B,) steps seen in the current episode
+
+    #: Gains tuned for keep-v0 / obstacle-v0 on the default vehicle (see module docstring of
+    #: baselines/evaluate_consensus.py for the sweep): weak coupling, moderate pinning, and a
+    #: feedback saturation inside the actuators' reach (lateral yaw authority is small).
+    TUNED = dict(gamma=1.0, coupling=0.05, pinning_gain=0.5, accel_limit=(0.15, 0.06),
+                 min_speed=0.5, envelope=(0.3, 0.12))
+
+    @classmethod
+    def tuned(cls, config: EnvConfig, **overrides) -> ConsensusPolicy:
+        """The controller with the :attr:`TUNED` gains (``overrides`` win)."""
+        return cls(config, **{**cls.TUNED, **overrides})
+
+    @classmethod
+    def from_env(cls, env, **kwargs) -> ConsensusPolicy:
+        """Build for a PettingZoo env or a Core (anything with a ``config`` attribute)."""
+        return cls(env.config, **kwargs)
+
+    # ---------------------------------------------------------------- memory
+    def reset(self, seed=None, mask: np.ndarray | None = None) -> None:
+        """New episodes in ``mask`` (default all): their own-state history is cleared."""
+        if self._step is None or mask is None:
+            self._hist, self._step = None, None
+            return
+        mask = np.asarray(mask, bool)
+        self._step[mask] = -1  # the next observation starts a new history
+
+    def _remember(self, eh: np.ndarray, ehd: np.ndarray) -> None:
+        b = eh.shape[0]
+        rec = np.concatenate([eh, ehd], axis=-1)
+        if self._hist is None or self._hist.shape[1] != b:
+            self._hist = np.repeat(rec[None], self.depth, axis=0)
+            self._step = np.zeros(b, np.int64)
+            return
+        self._step += 1
+        fresh = self._step == 0
+        if fresh.any():  # before the episode began, the history holds the initial state
+            self._hist[:, fresh] = rec[fresh][None]
+        self._hist[self._step % self.depth, np.arange(b)] = rec
+
+    def _own_at(self, age: np.ndarray) -> np.ndarray:
+        """Own (hand error, rate) (..., 4) ``age`` seconds ago; ``age`` (B, N[, k])."""
+        back = np.rint(age / self.period).astype(np.int64)
+        step = self._step.reshape((-1,) + (1,) * (age.ndim - 1))
+        back = np.minimum(back, np.minimum(step, self.depth - 1))
+        idx = (step - back) % self.depth
+        b_idx = np.arange(age.shape[0]).reshape((-1,) + (1,) * (age.ndim - 1))
+        i_idx = np.arange(age.shape[1]).reshape((1, -1) + (1,) * (age.ndim - 2))
+        return self._hist[idx, b_idx, i_idx]
+
+    # ---------------------------------------------------------------- the law
+    def hand_errors(self, w: WorldObservation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Own hand-point error (m), its rate (m/s) and the hand target's acceleration (m/s^2).
+
+        All (B, N, 2), world frame; the target is ``slot + L d`` with ``d`` the unit slot
+        velocity turned by the sideslip feed-forward, rotating at the slot's turn rate omega
+        (so ``d' = omega J d`` and ``d'' = -omega^2 d``, exact inside line and arc segments;
+        inside the reference's turn-rate ramps the omega' and sideslip-rate terms are left out,
+        ``L omega' <= 0.005 m/s^2`` on keep-v0).
+        """
+        L, c = self.hand_length, w.heading
+        sv, sa = w.slot_velocity, w.slot_acceleration
+        speed2 = np.sum(sv * sv, axis=-1)
+        moving = speed2 > 1e-6
+        safe = np.where(moving, speed2, 1.0)
+        t_hat = np.where(moving[..., None], sv / np.sqrt(safe)[..., None], c)
+        omega = np.where(moving, (sv[..., 0] * sa[..., 1] - sv[..., 1] * sa[..., 0]) / safe, 0.0)
+        if self.sideslip_ff:
+            beta = np.arctan(self.params.m1 * omega / self.params.Yv)
+            cb, sb = np.cos(beta)[..., None], np.sin(beta)[..., None]
+            d = cb * t_hat + sb * _perp(t_hat)
+        else:
+            d = t_hat
+        eh = w.error + L * (c - d)
+        ehd = w.error_rate + L * (w.r[..., None] * _perp(c) - omega[..., None] * _perp(d))
+        ff = sa - L * (omega * omega)[..., None] * d
+        return eh, ehd, ff
+
+    def feedback(self, w: WorldObservation, eh: np.ndarray, ehd: np.ndarray) -> np.ndarray:
+        """The feedback part of (1) (B, N, 2), m/s^2, world frame (no feed-forward)."""
+        g, cw, pw = self.gamma, self.coupling, self.pinning_gain
+        a_ij = self._a_nb[None] * (w.nb_link > 0)  # (B, N, N-1)
+        if self.variant == "delayed":
+            own_nb = self._own_at(w.nb_age)  # (B, N, N-1, 4) own state at each message's age
+            linked = a_ij > 0
+            count = linked.sum(axis=-1)
+            mean_age = np.where(count > 0, (w.nb_age * linked).sum(-1) / np.maximum(count, 1), 0.0)
+            own = self._own_at(mean_age)  # (B, N, 4)
+            e_self, v_self = own[..., :2], own[..., 2:]
+            e_cpl, v_cpl = own_nb[..., :2], own_nb[..., 2:]
+        else:
+            e_self, v_self = eh, ehd
+            e_cpl, v_cpl = eh[..., None, :], ehd[..., None, :]
+        diff = (e_cpl - w.nb_error) + g * (v_cpl - w.nb_error_rate)
+        coupling = cw * np.sum(a_ij[..., None] * diff, axis=-2)
+        b = (w.pinned > 0.5)[..., None]
+        return -coupling - pw * b * (e_self + g * v_self) - g * v_self
+
+    @staticmethod
+    def _saturate(fb: np.ndarray, heading: np.ndarray, limit) -> np.ndarray:
+        """Scale ``fb`` (world) into the body-frame ellipse with semi-axes ``limit``."""
+        lim = np.broadcast_to(np.asarray(limit, dtype=float), (2,))
+        body = to_obs_frame(fb, heading, "body") / lim
+        norm = np.linalg.norm(body, axis=-1, keepdims=True)
+        return fb / np.maximum(norm, 1.0)
+
+    def desired_acceleration(self, w: WorldObservation) -> np.ndarray:
+        """Hand-point acceleration (B, N, 2), m/s^2, world: feed-forward + saturated feedback
+        (+ avoidance). Updates the own-state history: call once per control step."""
+        eh, ehd, ff = self.hand_errors(w)
+        if self.avoidance is not None:  # track the shifted target around obstacles
+            shift, rate, acc_shift = self.avoidance.target_shift(w)
+            eh, ehd, ff = eh - shift, ehd - rate, ff + acc_shift
+        self._remember(eh, ehd)
+        fb = self.feedback(w, eh, ehd)
+        if self.accel_limit is not None:
+            fb = self._saturate(fb, w.heading, self.accel_limit)
+        if self.avoidance is not None:
+            fb = fb + self.avoidance.acceleration(w)
+            if self.envelope is not None:
+                fb = self._saturate(fb, w.heading, self.envelope)
+        acc = ff + fb
+        if self.min_speed is not None:
+            acc = self._speed_floor(acc, w)
+        return acc
+
+    def _speed_floor(self, acc: np.ndarray, w: WorldObservation) -> np.ndarray:
+        """Keep the surge above ``min_speed``: below it, the body-x acceleration may not be less
+        than ``(min_speed - u) / 1 s``. The hand point's zero dynamics (the heading) are stable
+        only in forward motion; braking to a stop or reversing to wait for a slot behind the
+        vehicle makes it spin (seen on obstacle-v0 after crossings)."""
+        body = to_obs_frame(acc, w.heading, "body")
+        floor = np.where(w.u < self.min_speed, self.min_speed - w.u, -np.inf)
+        body[..., 0] = np.maximum(body[..., 0], floor)
+        c, s = w.heading[..., 0], w.heading[..., 1]
+        return np.stack([c * body[..., 0] - s * body[..., 1], s * body[..., 0] + c * body[..., 1]],
+                        axis=-1)
+
+    def to_action(self, w: WorldObservation, acc_world: np.ndarray) -> np.ndarray:
+        """World hand-point acceleration -> normalised action (B, N, 2) in [-1, 1]."""
+        cfg = self.config
+        if cfg.action_mode == "accel":
+            a = to_obs_frame(acc_world, w.heading, cfg.obs_frame) / cfg.accel_max
+            # keep the direction when the command exceeds the action range
+            scale = np.maximum(1.0, np.max(np.abs(a), axis=-1, keepdims=True))
+            return a / scale
+        p = self.params
+        a_body = to_obs_frame(acc_world, w.heading, "body")
+        tau = hand_point_thrust(w.u, w.v, w.r, np.moveaxis(a_body, -1, 0), p, self.hand_length)
+        tau_u = np.clip(tau[0], p.tau_u_min, p.tau_u_max)
+        rev = -p.tau_u_min
+        a_u = np.where(tau_u >= 0, tau_u / p.tau_u_max, tau_u / rev if rev > 0 else 0.0)
+        a_r = np.clip(tau[1] / p.tau_r_max, -1.0, 1.0)
+        return np.clip(np.stack([a_u, a_r], axis=-1), -1.0, 1.0)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        w = decode_world(obs, self.layout, self.config.obs_frame)
+        return self.to_action(w, self.desired_acceleration(w))
