@@ -27,3 +27,12 @@ def make_env(scenario: str = "keep-v0", **overrides: Any) -> UUVFormationEnv:
     ``render_mode``, ...); an unknown key raises ``ValueError`` listing the known ones.
     """
     return UUVFormationEnv(scenario, **overrides)
+
+
+def make_vec_env(scenario: str = "keep-v0", num_envs: int = 8, seed: int | None = None, **overrides: Any):
+    """SB3 VecEnv of ``num_envs`` x N slots (lazy: needs the ``rl`` extra); see :mod:`uuv_env.vector`."""
+    from .vector import make_vec_env as _make_vec_env
+    return _make_vec_env(scenario, num_envs, seed, **overrides)
+
+
+__all__ += ["make_vec_env"]

@@ -1,0 +1,71 @@
+"""baselines.train end to end (tiny budgets) and the config round trip load_trained relies on."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from baselines.train import config_from_dict, config_to_dict, load_trained, main, parse_overrides
+from uuv_env import make_config
+from uuv_env.dynamics import VehicleParams
+
+TINY = ["--num-envs", "2", "--n-steps", "16", "--batch-size", "144", "--n-epochs", "1",
+        "--net-arch", "16", "--threads", "1"]
+
+
+def test_config_round_trip_through_json():
+    """Catches config fields lost or changed by the JSON round trip (tuples, nested
+    VehicleParams, numeric delay, pinned indices, given adjacency)."""
+    adj = tuple(tuple(float(i != j) for j in range(3)) for i in range(3))
+    cfg = make_config("keep-v0", num_vehicles=3, vehicle=VehicleParams(m1=100.0), delay=0.4,
+                      pinned=(0, 2), topology="given", adjacency=adj, current=(0.1, -0.2))
+    data = json.loads(json.dumps(config_to_dict(cfg)))
+    assert config_from_dict(data) == cfg
+    assert config_from_dict(json.loads(json.dumps(config_to_dict(make_config("reform-v0"))))) \
+        == make_config("reform-v0")
+    assert parse_overrides(["delay_time=0.5", "pinned=[0, 1]", "delay=uniform"]) == \
+        {"delay_time": 0.5, "pinned": (0, 1), "delay": "uniform"}
+    with pytest.raises(ValueError, match="unknown"):
+        config_from_dict({**data, "no_such_field": 1})
+
+
+def test_train_ppo_end_to_end_and_load_trained(tmp_path):
+    """Catches a broken training entry point: missing artefacts (model, config.json,
+    vecnormalize.pkl, train_info.json, checkpoints), a config that load_trained does not
+    rebuild exactly, or normalisation statistics that cannot be applied for prediction."""
+    out = tmp_path / "run"
+    main(["--scenario", "keep-v0", "--algo", "ppo", "--timesteps", "600", "--seed", "3",
+          "--out", str(out), "--set", "delay_time=0.5", "--set", "max_cycles=20",
+          "--checkpoint-every", "300", *TINY])
+    for name in ("model.zip", "config.json", "vecnormalize.pkl", "train_info.json"):
+        assert (out / name).is_file(), name
+    assert list((out / "checkpoints").glob("model_*_steps.zip"))
+    assert list((out / "checkpoints").glob("model_vecnormalize_*_steps.pkl"))
+    info = json.loads((out / "train_info.json").read_text())
+    assert info["seed"] == 3 and info["timesteps"] >= 600 and info["wall_time_s"] > 0
+    assert "--seed 3" in info["command"] and info["versions"]["stable_baselines3"]
+    model, config, stats = load_trained(out)
+    assert config == make_config("keep-v0", action_mode="accel", delay_time=0.5, max_cycles=20)
+    assert stats is not None and not stats.training
+    raw = stats.reset()  # the VecNormalize wraps a fresh env of the trained config
+    action, _ = model.predict(raw, deterministic=True)
+    assert action.shape == (config.num_vehicles, 2) and np.all(np.abs(action) <= 1)
+    assert stats.normalize_obs(raw).shape == raw.shape
+
+
+def test_train_sac_without_normalisation(tmp_path):
+    """Catches the off-policy option being broken (SAC on the Box(-1, 1) action space) and a
+    spurious vecnormalize.pkl (or a crash in load_trained) when normalisation is off."""
+    out = tmp_path / "sac"
+    main(["--algo", "sac", "--timesteps", "400", "--out", str(out), "--no-normalize",
+          "--learning-starts", "100", "--buffer-size", "2000", "--gradient-steps", "1",
+          "--no-progress-bar", "--set", "max_cycles=20", "--action-mode", "thrust",
+          "--num-envs", "1", "--net-arch", "16", "--threads", "1"])
+    assert not (out / "vecnormalize.pkl").exists()
+    model, config, stats = load_trained(out / "model.zip")
+    assert stats is None and config.action_mode == "thrust"
+    assert type(model).__name__ == "SAC"
