@@ -156,3 +156,33 @@ def test_held_message_outlives_the_ring_buffer():
     age = lay.neighbours(obs, "age")[0, 3, 0]
     assert age == np.float32(core.state.step[0] * core.config.control_period)
     assert rel.shape == (9, 8, 2)
+
+
+def test_neighbour_heading_yaw_rate_and_pinned_are_the_delayed_ones():
+    """Catches neighbour heading/yaw-rate fields that are current (not delayed), unrotated, or
+    mislabelled: with a constant delay of d steps they must equal the sender's state d ago."""
+    core = _core(delay="constant", delay_time=0.3, pinned=(0, 2), obs_frame="world")
+    psi_hist, r_hist = [core.state.phys[2, 0].copy()], [core.state.phys[5, 0].copy()]
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        res = core.step(rng.uniform(-1, 1, (1, core.n, 2)))
+        psi_hist.append(core.state.phys[2, 0].copy())
+        r_hist.append(core.state.phys[5, 0].copy())
+    lay = core.layout
+    o = res.obs[0]
+    head = lay.neighbours(o, "heading")[1]  # vehicle 1's view of others [0, 2, 3, ...]
+    others = core._others[1]
+    np.testing.assert_allclose(head[:, 0], np.cos(psi_hist[-4][others]), atol=1e-6)
+    np.testing.assert_allclose(head[:, 1], np.sin(psi_hist[-4][others]), atol=1e-6)
+    np.testing.assert_allclose(lay.neighbours(o, "yaw_rate")[1, :, 0], r_hist[-4][others], atol=1e-6)
+    assert lay.neighbours(o, "pinned")[1, :, 0].tolist() == [1, 1, 0, 0, 0, 0, 0, 0]
+    # body frame: the heading is relative to the receiver's own heading
+    body = _core(delay="constant", delay_time=0.3, pinned=(0, 2))
+    for _ in range(10):
+        res_b = body.step(np.zeros((1, body.n, 2)))
+    hb = lay.neighbours(res_b.obs[0], "heading")[1]
+    own = np.arctan2(*lay.own_field(res_b.obs[0], "heading")[1][::-1])
+    rel = np.arctan2(hb[:, 1], hb[:, 0])
+    kn = body.known()[0, 1, others]
+    np.testing.assert_allclose(np.angle(np.exp(1j * (rel + own))),
+                               np.arctan2(kn[:, 9], kn[:, 8]), atol=1e-5)

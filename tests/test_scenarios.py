@@ -130,3 +130,15 @@ def test_collisions_counted_once_per_contact():
         _, rew, _, _, info = e.step({a: np.zeros(2) for a in e.agents})
     assert info["uuv_0"]["collisions"] == 1
     assert info["uuv_0"]["min_separation_episode"] < 1.6
+
+
+@pytest.mark.parametrize("scenario", list_scenarios())
+def test_no_vehicle_starts_in_contact(scenario):
+    """Catches initial states with vehicles already closer than the collision distance, which
+    count as a collision at step 1 whatever the policy does."""
+    e = make_env(scenario)
+    for seed in range(30):
+        e.reset(seed=seed)
+        x, y = e.core.state.phys[0, 0], e.core.state.phys[1, 0]
+        d = np.hypot(x[:, None] - x[None], y[:, None] - y[None]) + np.eye(len(x)) * 1e9
+        assert d.min() > e.config.collision_distance, (seed, d.min())

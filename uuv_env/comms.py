@@ -1,8 +1,8 @@
 """Acoustic communication: topology, delay models, packet loss and the delayed-message buffer.
 
 Model (MODEL.md section 2, paper section 3). Every vehicle broadcasts a message once per control
-period (after the physics step): its position, world-frame velocity and its own slot error and
-error rate. Vehicle i's copy of vehicle j's state is the message j sent ``tau_ij(t)`` seconds ago,
+period (after the physics step): its position, world-frame velocity, its own slot error and
+error rate, its heading, yaw rate and whether it is pinned to the reference. Vehicle i's copy of vehicle j's state is the message j sent ``tau_ij(t)`` seconds ago,
 with delays rounded *up* to whole control periods ``T`` (``d_ij = ceil(tau_ij / T)``), so the
 information is never fresher than the delay allows:
 
@@ -39,7 +39,7 @@ __all__ = [
 ]
 
 #: Fields of one broadcast message, world frame.
-MESSAGE_FIELDS = ("x", "y", "vx", "vy", "ex", "ey", "evx", "evy")
+MESSAGE_FIELDS = ("x", "y", "vx", "vy", "ex", "ey", "evx", "evy", "cos_psi", "sin_psi", "r", "pinned")
 
 _PURPOSE_DELAY_LOSS = 1
 

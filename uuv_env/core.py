@@ -105,7 +105,8 @@ class Core:
         self._ring_mask = self.ring - 1
         self.layout = ObservationLayout(n, config.num_obstacles_obs)
         self.obs_low, self.obs_high = self.layout.bounds(
-            config.obs_position_limit, config.obs_velocity_limit, config.obs_age_limit)
+            config.obs_position_limit, config.obs_velocity_limit, config.obs_age_limit,
+            link=max(1.0, float(self.static_adjacency.max())))
         if self.layout.own_size % 2 or self.layout.neighbour_size % 2 or self.layout.obstacle_size % 2:
             raise AssertionError("observation blocks must have even widths (complex packing)")
         self._others = ObservationLayout.neighbour_index(n)
@@ -209,14 +210,15 @@ class Core:
                     ey=y - spos[..., 1], evx=vx - svel[..., 0], evy=vy - svel[..., 1],
                     svel=svel, sacc=sacc)
 
-    @staticmethod
-    def _messages(k: dict[str, np.ndarray]) -> np.ndarray:
-        """Broadcast messages (B, N, 4) complex64: position, velocity, slot error and its rate,
-        each packed as x + iy (``.view(np.float32)`` gives ``comms.MESSAGE_FIELDS`` in order)."""
+    def _messages(self, k: dict[str, np.ndarray]) -> np.ndarray:
+        """Broadcast messages (B, N, 6) complex64: position, velocity, slot error, its rate,
+        heading (cos + i sin) and (yaw rate + i pinned); ``.view(np.float32)`` gives
+        ``comms.MESSAGE_FIELDS`` in order."""
         out = np.empty(k["x"].shape + (_MSG,), np.complex64)
         f = out.view(np.float32)
-        for i, name in enumerate(("x", "y", "vx", "vy", "ex", "ey", "evx", "evy")):
+        for i, name in enumerate(("x", "y", "vx", "vy", "ex", "ey", "evx", "evy", "c", "s", "r")):
             f[..., i] = k[name]
+        f[..., 11] = self.pinning[None, :]
         return out
 
     def known(self, st: CoreState | None = None) -> np.ndarray:
@@ -399,7 +401,8 @@ class Core:
         ow[..., 13] = self.pinning[None, :]
         obs_c[..., 0:7] = own
         # Neighbours: gather the held messages straight from the ring, as complex numbers
-        # (B, N, N-1, 4), subtract the own position and velocity, rotate (one complex multiply).
+        # (B, N, N-1, 6), subtract the own position and velocity, rotate the five vectors
+        # (one complex multiply; the last entry, yaw rate + i pinned, is multiplied by 1).
         held = _offdiag(st.held)
         rows = st.history.reshape(-1, _MSG)
         g = np.take(rows, (held & self._ring_mask) * np.int32(b * n) + self._bj, axis=0,
@@ -413,14 +416,16 @@ class Core:
         mf[..., 0], mf[..., 1], mf[..., 2], mf[..., 3] = kin["x"], kin["y"], kin["vx"], kin["vy"]
         np.subtract(g, mine, out=g)
         if body:
-            np.multiply(g, own[..., 0:1, None].conj().astype(np.complex64), out=g)
+            turn = np.ones((b, n, 1, _MSG), np.complex64)
+            turn[..., :_MSG - 1] = own[..., 0:1, None].conj()
+            np.multiply(g, turn, out=g)
         half = lay.neighbour_size // 2
         nbc = obs_c[..., lay.neighbour_start // 2:lay.obstacle_start // 2].reshape(b, n, n - 1, half)
         nbc[..., :_MSG] = g
         nb = obs[..., lay.neighbour_start:lay.obstacle_start].reshape(b, n, n - 1, lay.neighbour_size)
-        nb[..., 2 * _MSG] = (st.step[:, None, None] - held).astype(np.float32) \
+        nb[..., lay.neighbour["age"].start] = (st.step[:, None, None] - held).astype(np.float32) \
             * np.float32(cfg.control_period)
-        nb[..., 2 * _MSG + 1] = _offdiag(st.link)
+        nb[..., lay.neighbour["link"].start] = _offdiag(st.link)
         if lay.num_obstacles and not self.obstacles.shape[0]:
             obs[..., lay.obstacle_start:] = 0.0
         elif lay.num_obstacles:

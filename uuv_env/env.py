@@ -53,9 +53,10 @@ class UUVFormationEnv(ParallelEnv):
     8-9                   slot acceleration (f'(t))                               m/s^2
     10-12                 u, v, r                                                 m/s, rad/s
     13                    pinned to the reference (0/1)                           -
-    14 + 10k ...          neighbour k: relative position, relative velocity,      m, m/s,
-                          its slot error, error rate, message age, link flag      s, -
-    14 + 10(N-1) + 4k     obstacle k: relative centre, radius, present flag       m
+    14 + 14k ...          neighbour k: relative position, relative velocity,      m, m/s,
+                          its slot error, error rate, heading (cos, sin), yaw     rad/s,
+                          rate, pinned flag, message age, link weight a_ij        s, -
+    14 + 14(N-1) + 4k     obstacle k: relative centre, radius, present flag       m
     ====================  ======================================================  ===========
 
     Vectors are in the vehicle's body frame by default (``obs_frame="world"`` for world).

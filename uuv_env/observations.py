@@ -16,6 +16,9 @@ neighbour k  rel_position            p_j(t - tau) - p_i(t)                      
 neighbour k  rel_velocity            v_j(t - tau) - v_i(t)                                   m/s
 neighbour k  error                   e_j(t - tau), the slot error j broadcast                m
 neighbour k  error_rate              de_j/dt (t - tau)                                       m/s
+neighbour k  heading                 cos, sin of psi_j(t - tau) (relative to psi_i in body)  -
+neighbour k  yaw_rate                r_j(t - tau)                                            rad/s
+neighbour k  pinned                  1 if vehicle j is pinned to the reference               -
 neighbour k  age                     age of the held message, tau                            s
 neighbour k  link                    a_ij (0 = no link: the other fields are stale)          -
 obstacle k   rel_position            obstacle centre - p_i                                   m
@@ -42,7 +45,7 @@ __all__ = ["ObservationLayout", "OWN_FIELDS", "NEIGHBOUR_FIELDS", "OBSTACLE_FIEL
 OWN_FIELDS = (("heading", 2), ("slot_error", 2), ("slot_error_rate", 2), ("slot_velocity", 2),
               ("slot_acceleration", 2), ("body_velocity", 3), ("pinned", 1))
 NEIGHBOUR_FIELDS = (("rel_position", 2), ("rel_velocity", 2), ("error", 2), ("error_rate", 2),
-                    ("age", 1), ("link", 1))
+                    ("heading", 2), ("yaw_rate", 1), ("pinned", 1), ("age", 1), ("link", 1))
 OBSTACLE_FIELDS = (("rel_position", 2), ("radius", 1), ("present", 1))
 
 
@@ -123,12 +126,12 @@ class ObservationLayout:
         return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
 
     def bounds(self, pos: float, vel: float, age: float, rate: float = 5.0,
-               acc: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
-        """Finite (low, high) float32 bounds of the vector."""
+               acc: float = 10.0, link: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Finite (low, high) float32 bounds of the vector (``link``: largest a_ij)."""
         per = {"heading": 1.0, "body_velocity": vel, "slot_error": pos, "slot_error_rate": vel,
                "slot_velocity": vel, "slot_acceleration": acc, "pinned": 1.0,
                "rel_position": pos, "rel_velocity": 2 * vel, "error": pos, "error_rate": vel,
-               "age": age, "link": 1.0, "radius": pos, "present": 1.0}
+               "yaw_rate": rate, "age": age, "link": link, "radius": pos, "present": 1.0}
         lo, hi = np.empty(self.size, np.float32), np.empty(self.size, np.float32)
         nonneg = {"pinned", "age", "link", "radius", "present"}
 

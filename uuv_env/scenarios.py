@@ -63,6 +63,7 @@ class Scenario:
         th = float(ref.heading[0])
         if self.init_mode == "near_slots":
             pos = nominal_world + rng.normal(0.0, self.init_spread, size=(n, 2))
+            pos = _push_apart(pos, 2.0 * config.collision_distance)
         else:
             centre = nominal_world.mean(axis=0)
             pos = centre + rng.uniform(-self.init_spread, self.init_spread, size=(n, 2))
