@@ -4,7 +4,8 @@ Model (MODEL.md section 2, paper section 3). Every vehicle broadcasts a message 
 period (after the physics step): its position, world-frame velocity, its own slot error and
 error rate, its heading, yaw rate and whether it is pinned to the reference. Vehicle i's copy
 of vehicle j's state is the message j sent ``tau_ij(t)`` seconds ago, with delays rounded *up*
-to whole control periods ``T`` (``d_ij = ceil(tau_ij / T)``), so the information is never fresher than the delay allows:
+to whole control periods ``T`` (``d_ij = ceil(tau_ij / T)``), so the information is never
+fresher than the delay allows:
 
 - ``none``: d = 0; ``constant``: d = ceil(tau / T) on every link;
 - ``uniform`` (time-varying): each step and link draws tau_ij(t) uniformly in [0, tau_max];
