@@ -30,11 +30,10 @@ from ._common import (
     check_patience,
     check_rng,
     cost_floor,
-    first_index_of,
     validate_cost,
 )
 from .iaco import DEFAULT_PATIENCE, initial_pheromone
-from .local_search import _two_opt, check_local_search, polish
+from .local_search import BestSoFar, check_local_search
 
 
 def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: float = 1.0,
@@ -79,28 +78,12 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
     tau = np.full((n, n), tau0)
     tw = tau**alpha * etab
     rows = np.arange(n)
-    history = np.empty(iter_max)
-    best_cost = np.inf
-    best_perm = rows.copy()
-    evals = 0
-    stale = 0
-    it = 0
-    while it < iter_max:
+    track = BestSoFar(c, iter_max, patience, mode)
+    while not track.done:
         perms = construct(tw, m, rng, None)
         lengths = ant_costs(c, perms)
-        evals += m
-        k = int(np.argmin(lengths))
-        if mode == "iteration":
-            perms[k], lengths[k], extra = _two_opt(c, perms[k].copy())
-            evals += extra
-        if lengths[k] < best_cost:
-            best_cost = float(lengths[k])
-            best_perm = perms[k].copy()
-            stale = 0
-        else:
-            stale += 1
-        history[it] = best_cost
-        it += 1
+        k = track.best_of(perms, lengths)
+        track.record(perms[k], lengths[k])
         # eq. 16-17: evaporate everywhere, each ant deposits Q / L_k on its n pairs
         deposits = np.repeat(q / np.maximum(lengths, floor), n)
         delta = np.bincount((rows[None, :] * n + perms).ravel(), weights=deposits,
@@ -109,12 +92,4 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
         tau += rho * delta
         np.multiply(tau if alpha == 1.0 else tau**alpha, etab, out=tw)
         np.maximum(tw, WEIGHT_FLOOR, out=tw)  # evaporated pairs stay selectable
-        if patience is not None and stale >= patience:
-            break
-    history = history[:it]
-    best_it = first_index_of(history, best_cost)
-    if mode == "final":
-        best_perm, best_cost, history, best_it, evals = polish(c, best_perm, history, best_it,
-                                                               evals)
-    return AssignmentResult(perm=best_perm, cost=best_cost, best_iteration=best_it,
-                            history=history, evaluations=evals, name="aco")
+    return track.result("aco")

@@ -38,11 +38,10 @@ from ._common import (
     check_patience,
     check_rng,
     cost_floor,
-    first_index_of,
     validate_cost,
 )
 from .greedy import greedy_perm
-from .local_search import _two_opt, check_local_search, polish
+from .local_search import BestSoFar, check_local_search
 
 DEFAULT_PATIENCE = 30
 """Default early stop: iterations without improvement of the best-so-far cost."""
@@ -103,28 +102,13 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
     tw = tau0**alpha * etab           # selection weights tau^alpha * eta^beta (eq. 15)
     local = LocalUpdate(dev, tw, etab, tau0, theta, alpha) if theta > 0.0 else None
     rows = np.arange(n)
-    history = np.empty(iter_max)
-    best_cost = np.inf
-    best_perm = rows.copy()
-    evals = 0
-    stale = 0
-    it = 0
-    while it < iter_max:
+    track = BestSoFar(c, iter_max, patience, mode)
+    while not track.done:
         perms = construct(tw, m, rng, local)
         lengths = ant_costs(c, perms)
-        evals += m
-        k = int(np.argmin(lengths))
-        if mode == "iteration":
-            perms[k], lengths[k], extra = _two_opt(c, perms[k].copy())
-            evals += extra
-        if lengths[k] < best_cost:
-            best_cost = float(lengths[k])
-            best_perm = perms[k].copy()
-            stale = 0
-        else:
-            stale += 1
-        history[it] = best_cost
-        it += 1
+        k = track.best_of(perms, lengths)
+        track.record(perms[k], lengths[k])
+        best_cost, best_perm = track.best_cost, track.best_perm
         # global update, eq. 19, on the best-so-far assignment:
         # tau <- (1 - rho) tau + Q / L_best, i.e. dev <- (1 - rho) dev - rho tau0 (+ Q / L_best)
         deposit = q / max(best_cost, floor)
@@ -139,12 +123,4 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
             tau_b = (1.0 - rho) * (dev[rows, best_perm] + tau0) + deposit
             dev[rows, best_perm] = tau_b - tau0
             tw[rows, best_perm] = tau_b**alpha * etab[rows, best_perm]
-        if patience is not None and stale >= patience:
-            break
-    history = history[:it]
-    best_it = first_index_of(history, best_cost)
-    if mode == "final":
-        best_perm, best_cost, history, best_it, evals = polish(c, best_perm, history, best_it,
-                                                               evals)
-    return AssignmentResult(perm=best_perm, cost=best_cost, best_iteration=best_it,
-                            history=history, evaluations=evals, name="iaco")
+    return track.result("iaco")

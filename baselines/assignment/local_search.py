@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import assignment_cost, validate_cost
+from ._common import AssignmentResult, assignment_cost, first_index_of, validate_cost
 
 LOCAL_SEARCH_MODES = ("none", "final", "iteration")
 
@@ -103,3 +103,56 @@ def polish(c: np.ndarray, perm: np.ndarray, history: np.ndarray, best_iteration:
     else:
         p, new_cost = np.asarray(perm, dtype=np.intp), before
     return p, new_cost, history, best_iteration, evaluations + extra
+
+
+class BestSoFar:
+    """Best-so-far bookkeeping shared by the iterative heuristics (ACO, IACO, PSO).
+
+    Per iteration: :meth:`best_of` counts the evaluations and, with ``local_search=
+    "iteration"``, applies the 2-opt to the iteration's best in place; :meth:`record` keeps
+    the history and the patience counter; :meth:`result` trims the history and, with
+    ``"final"``, polishes the final best.
+    """
+
+    def __init__(self, c: np.ndarray, iter_max: int, patience: int | None, mode: str) -> None:
+        self.c, self.mode, self.patience, self.iter_max = c, mode, patience, iter_max
+        self.history = np.empty(iter_max)
+        self.best_cost = np.inf
+        self.best_perm = np.arange(c.shape[0])
+        self.evals = self.stale = self.it = 0
+
+    def best_of(self, perms: np.ndarray, lengths: np.ndarray) -> int:
+        """Index of this iteration's best (after the per-iteration 2-opt, if enabled)."""
+        self.evals += len(lengths)
+        k = int(np.argmin(lengths))
+        if self.mode == "iteration":
+            perms[k], lengths[k], extra = _two_opt(self.c, perms[k].copy())
+            self.evals += extra
+        return k
+
+    def record(self, perm: np.ndarray, length: float) -> bool:
+        """Record the iteration's best; True if it improved the best so far."""
+        improved = length < self.best_cost
+        if improved:
+            self.best_cost = float(length)
+            self.best_perm = perm.copy()
+            self.stale = 0
+        else:
+            self.stale += 1
+        self.history[self.it] = self.best_cost
+        self.it += 1
+        return improved
+
+    @property
+    def done(self) -> bool:
+        """The iteration budget is spent or the patience ran out."""
+        return self.it >= self.iter_max or (self.patience is not None and self.stale >= self.patience)
+
+    def result(self, name: str) -> AssignmentResult:
+        history = self.history[:self.it]
+        best_it = first_index_of(history, self.best_cost)
+        perm, cost, evals = self.best_perm, self.best_cost, self.evals
+        if self.mode == "final":
+            perm, cost, history, best_it, evals = polish(self.c, perm, history, best_it, evals)
+        return AssignmentResult(perm=perm, cost=cost, best_iteration=best_it, history=history,
+                                evaluations=evals, name=name)

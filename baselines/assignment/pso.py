@@ -35,11 +35,10 @@ from ._common import (
     check_int,
     check_patience,
     check_rng,
-    first_index_of,
     validate_cost,
 )
 from .iaco import DEFAULT_PATIENCE
-from .local_search import _two_opt, check_local_search, polish
+from .local_search import BestSoFar, check_local_search
 
 
 def solve(cost: np.ndarray, rng: np.random.Generator, *, particles: int = 20,
@@ -80,14 +79,9 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, particles: int = 20,
     p_best = x.copy()
     p_cost = np.full(p_count, np.inf)
     g_best = x[0].copy()
-    history = np.empty(iter_max)
-    best_cost = np.inf
-    best_perm = np.arange(n)
-    evals = 0
-    stale = 0
-    it = 0
-    while it < iter_max:
-        if it > 0:
+    track = BestSoFar(c, iter_max, patience, mode)
+    while not track.done:
+        if track.it > 0:
             r = rng.random((2, p_count, n))
             v *= w
             v += c1 * r[0] * (p_best - x) + c2 * r[1] * (g_best - x)
@@ -95,31 +89,12 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, particles: int = 20,
             x += v
         perms = np.argsort(x, axis=1)
         lengths = ant_costs(c, perms)
-        evals += p_count
-        k = int(np.argmin(lengths))
+        k = track.best_of(perms, lengths)
         if mode == "iteration":
-            improved, lengths[k], extra = _two_opt(c, perms[k].copy())
-            evals += extra
-            x[k, improved] = np.sort(x[k])    # keys re-ranked so x[k] decodes to `improved`
-            perms[k] = improved
+            x[k, perms[k]] = np.sort(x[k])    # keys re-ranked so x[k] decodes to the 2-opted perm
         better = lengths < p_cost
         p_cost[better] = lengths[better]
         p_best[better] = x[better]
-        if lengths[k] < best_cost:
-            best_cost = float(lengths[k])
-            best_perm = perms[k].copy()
+        if track.record(perms[k], lengths[k]):
             g_best = x[k].copy()
-            stale = 0
-        else:
-            stale += 1
-        history[it] = best_cost
-        it += 1
-        if patience is not None and stale >= patience:
-            break
-    history = history[:it]
-    best_it = first_index_of(history, best_cost)
-    if mode == "final":
-        best_perm, best_cost, history, best_it, evals = polish(c, best_perm, history, best_it,
-                                                               evals)
-    return AssignmentResult(perm=best_perm, cost=best_cost, best_iteration=best_it,
-                            history=history, evaluations=evals, name="pso")
+    return track.result("pso")
