@@ -129,6 +129,7 @@ def test_given_adjacency_validated():
     ok.reset(seed=0)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the injected state overflows float32
 @pytest.mark.parametrize("rows,value", [([5], 1e308), ([3, 5], 1e200), ([3], 1e7)])
 def test_physics_blowup_ends_episode_with_reason(rows, value):
     """Catches NaN observations after a physics blow-up: the episode must end for all

@@ -23,7 +23,7 @@ def _x_of_sender(core, recv, send):
 def test_constant_delay_seen_exactly_d_steps_later(d):
     """Catches off-by-one delays: the message sent at step k must be what i holds at k + d."""
     core = _core(delay="constant", delay_time=0.1 * d)
-    sent = {0: np.float32(core.state.history[0, 0, 1, 0])}
+    sent = {0: np.float32(core.state.history[0, 0, 1, 0].real)}
     zero = np.zeros((1, core.n, 2))
     for k in range(1, 15):
         core.step(zero + 0.3)
