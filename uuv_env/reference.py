@@ -72,8 +72,8 @@ class Reference:
             reference would jump in velocity by ``omega x offset`` at every joint.
 
     Heading and turn rate are closed form (piecewise quadratic / linear). Positions come from a
-    table integrated once at construction (Simpson's rule, 0.02 s) plus a three-point Simpson
-    step inside the interval, accurate to ~1e-9 m; beyond the table the path is straight.
+    table integrated once at construction (Simpson's rule, 0.02 s) plus a trapezoid step inside
+    the interval, accurate to ~1e-8 m; beyond the table the path is straight.
     """
 
     start: tuple[float, float] = (0.0, 0.0)
@@ -125,6 +125,7 @@ class Reference:
         table = np.concatenate([np.zeros((1, 2)), np.cumsum(inc, axis=0)]) + np.array(self.start, float)
         object.__setattr__(self, "_h", self_h)
         object.__setattr__(self, "_table", table)
+        object.__setattr__(self, "_table_heading", th_g)
 
     def _angle(self, t: np.ndarray):
         k = np.searchsorted(self._tp, t, side="right") - 1
@@ -139,12 +140,10 @@ class Reference:
         u = self.speed
         h, table = self._h, self._table
         k = np.minimum((t / h).astype(np.int64), len(table) - 1)
-        t0 = k * h
-        th0, _, _ = self._angle(t0)
-        thm, _, _ = self._angle(0.5 * (t0 + t))
+        th0 = self._table_heading[k]
         c1, s1 = np.cos(th), np.sin(th)
-        step = (u * (t - t0) / 6.0)[:, None] * np.stack([
-            np.cos(th0) + 4 * np.cos(thm) + c1, np.sin(th0) + 4 * np.sin(thm) + s1], -1)
+        # trapezoid inside one table interval (< 0.02 s): error ~ U h^3 omega^2 / 12 < 1e-8 m
+        step = (0.5 * u * (t - k * h))[:, None] * np.stack([np.cos(th0) + c1, np.sin(th0) + s1], -1)
         pos = table[k] + step
         vel = u * np.stack([c1, s1], axis=-1)
         acc = (u * w)[:, None] * np.stack([-s1, c1], axis=-1)
