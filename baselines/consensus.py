@@ -34,13 +34,19 @@ itself sits on its slot. The output is either the env's ``action_mode="accel"`` 
 the linearisation) or thrust and torque computed here with ``hand_point_thrust``, normalised
 and clipped to the actuator limits.
 
-Observability note: the broadcast message carries the neighbour's centre error, not its
-heading, so the neighbour's hand-point offset ``L (c_j - d_j)`` cannot be formed. The coupling
-uses the own hand-point error against the neighbours' centre errors. The offset vanishes in
-straight motion and steady turns, so every equilibrium is exact; along the track the law is
-exactly (1); across the track the neighbours' terms are low-passed by the heading dynamics
-(time constant about L / U), which leaves the own, exact terms dominant at the frequencies
-where (2) binds.
+Neighbours' hand points (exact coupling): the message carries psi_j and r_j, so the
+neighbour's hand-point error ``eh_j = e_j + L (c_j - d_j)`` and its rate
+``e_j' + L (r_j J c_j - omega_j J d_j)`` are formed from the delayed message itself
+(:meth:`ConsensusPolicy.neighbour_hand_errors`): ``d_j`` is the direction of slot j's
+velocity at the message time (``v_j - e_j'``, both in the message) turned by the sideslip
+of the turn rate; ``omega_j`` is taken as the own slot's turn rate (equal for every slot of
+the rigidly turning formation in straight motion and steady turns, where the coupling is exact
+to float32 precision; inside the reference's 4 s turn-rate ramps they differ by about
+``alpha`` times the along-track offset / U, which on keep-v0 leaves up to 0.3 m of hand-point
+error and 0.15 m/s of rate for the pairs farthest apart along the track; the message carries
+no slot acceleration to do better). Every coupling term is then a difference of hand-point
+errors, as in (1). The avoidance's target shift (obstacle-v0) is applied to the own terms
+only: a neighbour's shift is not broadcast.
 
 Saturation (the default vehicle has little yaw authority, 25 N m, and is directionally
 unstable: the Munk moment ``(m1 - m2) u v`` grows with sway, so a saturated torque loses the
@@ -246,10 +252,10 @@ class ConsensusPolicy(BatchPolicy):
         self._hist: np.ndarray | None = None  # (H, B, N, 4) own hand error and rate, world
         self._step: np.ndarray | None = None  # (B,) steps seen in the current episode
 
-    #: Gains tuned for keep-v0 / obstacle-v0 on the default vehicle (see module docstring of
-    #: baselines/evaluate_consensus.py for the sweep): weak coupling, moderate pinning, and a
-    #: feedback saturation inside the actuators' reach (lateral yaw authority is small).
-    TUNED = dict(gamma=1.0, coupling=0.05, pinning_gain=0.5, accel_limit=(0.15, 0.06),
+    #: Gains tuned for keep-v0 / obstacle-v0 on the default vehicle (see the module docstring of
+    #: baselines/evaluate_consensus.py for the sweeps): weak coupling, moderate pinning, strong
+    #: damping, and a feedback saturation inside the actuators' reach (yaw authority is small).
+    TUNED = dict(gamma=1.5, coupling=0.05, pinning_gain=0.5, accel_limit=(0.15, 0.06),
                  min_speed=0.5, envelope=(0.3, 0.12))
 
     @classmethod
@@ -305,22 +311,50 @@ class ConsensusPolicy(BatchPolicy):
         ``L omega' <= 0.005 m/s^2`` on keep-v0).
         """
         L, c = self.hand_length, w.heading
-        sv, sa = w.slot_velocity, w.slot_acceleration
-        speed2 = np.sum(sv * sv, axis=-1)
-        moving = speed2 > 1e-6
-        safe = np.where(moving, speed2, 1.0)
-        t_hat = np.where(moving[..., None], sv / np.sqrt(safe)[..., None], c)
-        omega = np.where(moving, (sv[..., 0] * sa[..., 1] - sv[..., 1] * sa[..., 0]) / safe, 0.0)
-        if self.sideslip_ff:
-            beta = np.arctan(self.params.m1 * omega / self.params.Yv)
-            cb, sb = np.cos(beta)[..., None], np.sin(beta)[..., None]
-            d = cb * t_hat + sb * _perp(t_hat)
-        else:
-            d = t_hat
+        _, t_hat, omega = self._slot_turn(w)
+        beta = self._sideslip(omega)
+        cb, sb = np.cos(beta)[..., None], np.sin(beta)[..., None]
+        d = cb * t_hat + sb * _perp(t_hat)
+        sa = w.slot_acceleration
         eh = w.error + L * (c - d)
         ehd = w.error_rate + L * (w.r[..., None] * _perp(c) - omega[..., None] * _perp(d))
         ff = sa - L * (omega * omega)[..., None] * d
         return eh, ehd, ff
+
+    def _slot_turn(self, w: WorldObservation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Own slot: moving flag (B, N), unit velocity (B, N, 2), turn rate omega (B, N)."""
+        sv, sa = w.slot_velocity, w.slot_acceleration
+        speed2 = np.sum(sv * sv, axis=-1)
+        moving = speed2 > 1e-6
+        safe = np.where(moving, speed2, 1.0)
+        t_hat = np.where(moving[..., None], sv / np.sqrt(safe)[..., None], w.heading)
+        omega = np.where(moving, (sv[..., 0] * sa[..., 1] - sv[..., 1] * sa[..., 0]) / safe, 0.0)
+        return moving, t_hat, omega
+
+    def _sideslip(self, omega: np.ndarray) -> np.ndarray:
+        """Steady sideslip angle (rad) of a vehicle turning at ``omega`` (0 if disabled)."""
+        if not self.sideslip_ff:
+            return np.zeros_like(omega)
+        return np.arctan(self.params.m1 * omega / self.params.Yv)
+
+    def neighbour_hand_errors(self, w: WorldObservation) -> tuple[np.ndarray, np.ndarray]:
+        """Each neighbour's hand-point error (m) and rate (m/s) at its message time,
+        (B, N, N-1, 2) world, from the delayed message (module docstring). Without the heading
+        fields (a hand-built observation) the centre errors are returned."""
+        if w.nb_heading is None or w.nb_yaw_rate is None:
+            return w.nb_error, w.nb_error_rate
+        L = self.hand_length
+        _, _, omega = self._slot_turn(w)
+        om = omega[..., None, None]  # slot j's turn rate ~ the own (equal in steady turns)
+        c_j = w.nb_heading  # (cos, sin) psi_j: unit to float32 precision
+        sv_j = w.nb_velocity - w.nb_error_rate  # slot j's velocity at the message time
+        speed = np.sqrt(sv_j[..., :1] ** 2 + sv_j[..., 1:] ** 2)
+        t_j = np.where(speed > 1e-3, sv_j / np.maximum(speed, 1e-9), c_j)
+        beta = self._sideslip(omega)[..., None, None]
+        d_j = np.cos(beta) * t_j + np.sin(beta) * _perp(t_j)
+        eh = w.nb_error + L * (c_j - d_j)
+        ehd = w.nb_error_rate + L * (w.nb_yaw_rate[..., None] * _perp(c_j) - om * _perp(d_j))
+        return eh, ehd
 
     def feedback(self, w: WorldObservation, eh: np.ndarray, ehd: np.ndarray) -> np.ndarray:
         """The feedback part of (1) (B, N, 2), m/s^2, world frame (no feed-forward)."""
@@ -337,7 +371,8 @@ class ConsensusPolicy(BatchPolicy):
         else:
             e_self, v_self = eh, ehd
             e_cpl, v_cpl = eh[..., None, :], ehd[..., None, :]
-        diff = (e_cpl - w.nb_error) + g * (v_cpl - w.nb_error_rate)
+        nb_e, nb_v = self.neighbour_hand_errors(w)
+        diff = (e_cpl - nb_e) + g * (v_cpl - nb_v)
         coupling = cw * np.sum(a_ij[..., None] * diff, axis=-2)
         b = (w.pinned > 0.5)[..., None]
         return -coupling - pw * b * (e_self + g * v_self) - g * v_self

@@ -32,7 +32,8 @@ from uuv_env.core import Core
 from uuv_env.observations import ObservationLayout
 
 __all__ = ["Policy", "BatchPolicy", "RandomPolicy", "WorldObservation", "decode_world",
-           "to_obs_frame", "BatchRun", "run_batched", "agent_name"]
+           "to_obs_frame", "BatchRun", "run_batched", "agent_name", "make_policy",
+           "POLICY_NAMES"]
 
 SeedLike = int | Sequence[int | None] | None
 
@@ -108,6 +109,35 @@ class RandomPolicy(BatchPolicy):
         return self._rng.uniform(-1.0, 1.0, size=obs.shape[:2] + (2,))
 
 
+#: Names accepted by :func:`make_policy`.
+POLICY_NAMES = ("consensus", "consensus-delayed", "consensus-current", "random")
+
+
+def make_policy(name: str, env: Any, seed: int | None = 0, **kwargs: Any) -> BatchPolicy:
+    """A baseline by name for ``env`` (a PettingZoo env, a ``Core`` or an ``EnvConfig``).
+
+    - ``"consensus"``: the scripted baseline of the paper, tuned consensus (own state delayed,
+      ``baselines.consensus.ConsensusPolicy.TUNED``) plus ``baselines.avoidance``;
+    - ``"consensus-delayed"`` / ``"consensus-current"``: the same scripted policy with the
+      given variant (``"consensus-delayed"`` is ``"consensus"``);
+    - ``"random"``: :class:`RandomPolicy` seeded with ``seed``.
+
+    ``kwargs`` go to ``scripted_policy`` (consensus gains or ``avoidance=``). The result has
+    ``reset(seed)`` and ``act(obs)`` in both forms (dict or arrays); the scripted ones work in
+    either action mode (``action_mode="accel"`` uses the env's hand-point linearisation).
+    """
+    config = env if isinstance(env, EnvConfig) else env.config
+    if name == "random":
+        return RandomPolicy(config.num_vehicles, seed=seed)
+    variants = {"consensus": "delayed", "consensus-delayed": "delayed",
+                "consensus-current": "current"}
+    if name not in variants:
+        raise ValueError(f"unknown policy {name!r}: expected one of {POLICY_NAMES}")
+    from .avoidance import scripted_policy  # consensus imports this module
+
+    return scripted_policy(config, variant=variants[name], **kwargs)
+
+
 # ------------------------------------------------------------------ decoding
 @dataclass
 class WorldObservation:
@@ -119,8 +149,11 @@ class WorldObservation:
     Neighbour quantities (B, N, N-1[, 2]), others in index order: ``nb_position`` relative
     position p_j(t - tau) - p_i(t) (m); ``nb_velocity`` v_j(t - tau) in the world (m/s, the
     relative velocity plus the own velocity); ``nb_error`` e_j(t - tau) (m); ``nb_error_rate``
-    (m/s); ``nb_age`` tau (s); ``nb_link`` a_ij flag. Obstacles (B, N, K[, 2]):
-    ``ob_position`` centre relative to p_i (m), ``ob_radius`` (m), ``ob_present``.
+    (m/s); ``nb_age`` tau (s); ``nb_link`` a_ij flag; ``nb_heading`` (cos, sin) of
+    psi_j(t - tau) in the world; ``nb_yaw_rate`` r_j(t - tau) (rad/s); ``nb_pinned`` b_j.
+    Obstacles (B, N, K[, 2]): ``ob_position`` centre relative to p_i (m), ``ob_radius`` (m),
+    ``ob_present``. The three late neighbour fields default to None (hand-built observations);
+    the consensus law then falls back to the neighbours' centre errors.
     """
 
     heading: np.ndarray
@@ -142,6 +175,9 @@ class WorldObservation:
     ob_position: np.ndarray
     ob_radius: np.ndarray
     ob_present: np.ndarray
+    nb_heading: np.ndarray | None = None
+    nb_yaw_rate: np.ndarray | None = None
+    nb_pinned: np.ndarray | None = None
 
 
 def _rotate(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -189,6 +225,9 @@ def decode_world(obs: np.ndarray, layout: ObservationLayout, frame: str) -> Worl
         nb_age=layout.neighbours(obs, "age")[..., 0],
         nb_link=layout.neighbours(obs, "link")[..., 0],
         ob_position=ob_pos, ob_radius=ob_rad, ob_present=ob_pre,
+        nb_heading=world(layout.neighbours(obs, "heading"), cn, sn),  # body: relative heading
+        nb_yaw_rate=layout.neighbours(obs, "yaw_rate")[..., 0],
+        nb_pinned=layout.neighbours(obs, "pinned")[..., 0],
     )
 
 

@@ -95,18 +95,6 @@ def _clearances(run) -> tuple[float, float]:
     return float(gap.min()), float(np.nanmin(run.min_separation))
 
 
-def _new_contacts(run, cfg) -> np.ndarray:
-    """Vehicle-vehicle contacts (B,) that start after the first step. obstacle-v0 draws its
-    initial positions without a minimum distance, so some seeds start in contact; the env
-    counts those as collisions whatever the policy does."""
-    pos = run.positions
-    d = np.hypot(pos[:, :, :, None, 0] - pos[:, :, None, :, 0],
-                 pos[:, :, :, None, 1] - pos[:, :, None, :, 1])
-    n = pos.shape[2]
-    touch = (d < cfg.collision_distance) & ~np.eye(n, dtype=bool)
-    return (touch[1:] & ~touch[:-1]).sum(axis=(0, 2, 3)) // 2
-
-
 def test_obstacle_v0_passes_the_gap_without_collision_and_reforms():
     """Catches an avoidance that lets a hull touch an obstacle or another vehicle, or leaves
     the formation broken: on obstacle-v0 (defaults) the scripted policy has no collision,
@@ -135,10 +123,11 @@ def test_obstacle_v0_needs_avoidance():
 @pytest.mark.slow
 def test_obstacle_v0_many_seeds():
     """Catches avoidance that works only for lucky initial conditions: 24 more seeds, no hull
-    may touch an obstacle, no new vehicle contact may start, all must re-form."""
+    may touch an obstacle, no vehicle contact at all (the starts are pushed apart, so every
+    contact is the policy's), all must re-form."""
     cfg = make_config("obstacle-v0")
     run = run_batched(scripted_policy(cfg), cfg, list(range(10, 34)), record_positions=True)
-    gap, _ = _clearances(run)
+    gap, sep = _clearances(run)
     assert gap > 0.5 * cfg.params.length
-    assert np.all(_new_contacts(run, cfg) == 0)
+    assert np.all(run.summary["collisions"] == 0) and sep > cfg.collision_distance
     assert np.all(run.summary["formed"])

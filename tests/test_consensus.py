@@ -169,7 +169,7 @@ def test_warns_when_configured_delay_exceeds_margin():
         ConsensusPolicy(make_config("keep-v0"), gamma=1.0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        ConsensusPolicy.tuned(make_config("keep-v0"))  # 0.3 s < tau* = 0.66 s: no warning
+        ConsensusPolicy.tuned(make_config("keep-v0"))  # 0.3 s < tau* = 0.50 s: no warning
 
 
 def test_own_history_returns_the_state_one_message_age_ago():
@@ -177,7 +177,7 @@ def test_own_history_returns_the_state_one_message_age_ago():
     delay of d steps, the own error looked up at the neighbours' message age must be the one
     recorded d steps earlier."""
     cfg = make_config("keep-v0", delay="constant", delay_time=0.5)
-    core, pol = Core(cfg, 2), ConsensusPolicy.tuned(cfg)
+    core, pol = Core(cfg, 2), ConsensusPolicy.tuned(cfg, warn=False)
     obs = core.reset([0, 1])
     pol.reset([0, 1])
     recorded = []
@@ -226,3 +226,30 @@ def test_dict_and_batched_forms_agree(variant):
             assert env.action_space(agent).contains(acts[agent])
             assert np.allclose(acts[agent], ref[i], atol=1e-6)
         obs, *_ = env.step(acts)
+
+
+@pytest.mark.parametrize("frame", ["body", "world"])
+def test_neighbour_hand_errors_equal_the_neighbours_own_delayed(frame):
+    """Catches an inexact coupling (own hand point against the neighbours' centre errors, or a
+    wrong frame/sign of the broadcast heading): the hand-point error and rate that vehicle i
+    forms of j from the delayed message must equal what j computed of itself one message age
+    earlier, in straight motion and in a steady turn (keep-v0, constant 0.5 s delay; the
+    turn-rate ramps, where slot j's turn rate is approximated by the own, are excluded)."""
+    cfg = make_config("keep-v0", delay="constant", delay_time=0.5, obs_frame=frame)
+    core, pol = Core(cfg, 1), ConsensusPolicy.tuned(cfg, warn=False)
+    obs = core.reset([2])
+    pol.reset([2])
+    own, worst, centre = [], 0.0, 0.0
+    for k in range(340):
+        w = decode_world(obs, pol.layout, frame)
+        own.append(np.concatenate(pol.hand_errors(w)[:2], axis=-1)[0])
+        t = k * cfg.control_period
+        if 5.0 <= t < 15.0 or 24.0 <= t < 34.0:  # straight, then steady left turn
+            truth = np.stack([own[k - 5][pol.others[i]] for i in range(cfg.num_vehicles)])
+            got = np.concatenate(pol.neighbour_hand_errors(w), axis=-1)[0]
+            worst = max(worst, float(np.abs(got - truth).max()))
+            old = np.concatenate([w.nb_error, w.nb_error_rate], axis=-1)[0]
+            centre = max(centre, float(np.abs(old - truth).max()))
+        obs = core.step(pol.act_batch(obs)).obs
+    assert worst < 2e-3
+    assert centre > 0.05  # the centre errors really are a different quantity here

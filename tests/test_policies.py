@@ -110,3 +110,32 @@ def test_batch_policy_subclass_gets_both_forms():
 
     acts = Index(4).act({agent_name(i): np.zeros(3) for i in (2, 0, 3, 1)})
     assert all(acts[agent_name(i)][0] == i for i in range(4))
+
+
+def test_make_policy_builds_every_named_baseline_for_the_pettingzoo_env():
+    """Catches a broken `uuv-env demo` entry point: make_policy(name, env) must return a
+    Policy for every name that acts dict -> dict in the env's action space (accel mode, as the
+    CLI sets it), the scripted ones with the avoidance and the named variant; an unknown name
+    is a ValueError."""
+    from baselines.policies import POLICY_NAMES, make_policy
+
+    env = make_env("obstacle-v0", action_mode="accel", max_cycles=5)
+    for name in POLICY_NAMES:
+        pol = make_policy(name, env)
+        assert isinstance(pol, Policy)
+        pol.reset(0)
+        obs, _ = env.reset(seed=0)
+        while env.agents:
+            acts = pol.act(obs)
+            assert set(acts) == set(env.possible_agents)
+            assert all(env.action_space(k).contains(v) for k, v in acts.items())
+            obs, *_ = env.step(acts)
+        if name != "random":
+            assert pol.avoidance is not None
+            assert pol.variant == ("current" if name == "consensus-current" else "delayed")
+    a, b = make_policy("random", env), make_policy("random", env)
+    a.reset(3)
+    b.reset(3)
+    assert np.array_equal(a.act(np.zeros((2, 9, 5))), b.act(np.zeros((2, 9, 5))))
+    with pytest.raises(ValueError, match="unknown policy"):
+        make_policy("greedy", env)
