@@ -106,7 +106,8 @@ def main(argv: list[str] | None = None) -> int:
         import importlib
 
         mod = importlib.import_module(f"baselines.{argv[0]}")
-        return int(mod.main(argv[1:]) or 0)
+        result = mod.main(argv[1:])  # evaluate returns its results, train the run directory
+        return result if isinstance(result, int) else 0
     args = parser.parse_args(argv)
     return demo(args)
 

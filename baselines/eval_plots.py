@@ -1,0 +1,278 @@
+"""Output of :mod:`baselines.evaluate`: statistics, tables (CSV, markdown) and plots.
+
+**Metrics per episode** (``METRICS``): formation error (RMS slot error; episode mean, final);
+reform path length (total over vehicles; world and formation frame) and time to re-form, from
+the last reform trigger (reset in keep-v0 and reform-v0, t = 115 s in obstacle-v0) until the
+error last fell below ``formed_threshold``, NaN if not formed at the end (averaged over formed
+episodes; ``formed`` = fraction); collisions; minimum separation; control effort = mean over
+steps and vehicles of |clip(a)|^2 (normalised action, in [0, 2]); ``planned_cost`` = task cost
+(m) of the last plan (the straight-line assignment the planner chose from what the leader
+knew).
+
+Statistics: mean and t-based 95 % confidence interval of the finite per-episode values
+(:func:`summarize`); one table row per (scenario, comm setting, policy) (:func:`table_rows`).
+
+Plots (matplotlib Agg on private figures; pyplot is never used), per scenario:
+
+- ``trajectories_<scenario>.png``: the first seed's trajectories of every policy at one comm
+  setting (``default`` if evaluated), drawn with :func:`uuv_env.render.plot_trajectories` like
+  the paper's Fig. 5 and 7 (colour = sub-formation, circle = start, triangle = end, squares =
+  final slots);
+- ``formation_error_<scenario>.png``: formation error over time per policy (median over seeds,
+  25-75 % band shaded), one panel per comm setting, log scale, the formed threshold dashed;
+- ``metrics_vs_delay_<scenario>.png``: every metric against the configured maximum delay,
+  mean with the 95 % CI as error bars, one line per policy (and packet loss, if several).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from uuv_env.render import plot_trajectories
+
+__all__ = ["METRICS", "summarize", "table_rows", "to_markdown", "write_csv", "report", "write_outputs",
+           "planner_report", "write_plots", "plot_trajectory_grid", "plot_error_over_time",
+           "plot_metrics_vs_delay"]
+
+#: metric key -> column title (units)
+METRICS: dict[str, str] = {
+    "formation_error_mean": "formation error, mean (m)",
+    "formation_error_final": "formation error, final (m)",
+    "reform_path_length": "reform path, world (m)",
+    "reform_path_length_rel": "reform path, formation frame (m)",
+    "reform_time": "time to re-form (s)",
+    "formed": "formed at end (fraction)",
+    "collisions": "collisions",
+    "min_separation": "min separation (m)",
+    "control_effort": "control effort (mean |a|^2)",
+    "planned_cost": "planned assignment cost (m)",
+}
+
+
+# ------------------------------------------------------------------ statistics and tables
+def summarize(values: np.ndarray) -> tuple[float, float, int]:
+    """Mean, t-based 95 % CI half-width and count of the finite ``values`` (NaN if none)."""
+    from scipy import stats
+
+    x = np.asarray(values, float)
+    x = x[np.isfinite(x)]
+    if x.size == 0:
+        return math.nan, math.nan, 0
+    if x.size == 1:
+        return float(x[0]), math.nan, 1
+    half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
+    return float(x.mean()), float(half), int(x.size)
+
+
+def table_rows(cells: Sequence[Any]) -> list[dict[str, Any]]:
+    """One row per cell: identifiers, then ``<metric>_mean``, ``_ci95`` and ``_n``."""
+    rows = []
+    for c in cells:
+        row: dict[str, Any] = dict(scenario=c.scenario, comm=c.comm.name, policy=c.policy,
+                                   max_delay_s=round(c.comm.max_delay_s, 4),
+                                   realised_delay_s=round(c.realised_delay_s, 4),
+                                   packet_loss=c.comm.loss, episodes=len(c.episodes["formed"]),
+                                   terminated=c.terminated)
+        for key in METRICS:
+            m, h, n = summarize(c.episodes[key])
+            row.update({f"{key}_mean": m, f"{key}_ci95": h, f"{key}_n": n})
+        rows.append(row)
+    return rows
+
+
+def _cell(row: dict[str, Any], key: str) -> str:
+    m, h, n = row[f"{key}_mean"], row[f"{key}_ci95"], row[f"{key}_n"]
+    if n == 0:
+        return "-"
+    digits = 2 if abs(m) < 100 else 1
+    txt = f"{m:.{digits}f}" + (f" ± {h:.{digits}f}" if math.isfinite(h) else "")
+    return txt + (f" ({n}/{row['episodes']})" if n < row["episodes"] else "")
+
+
+def to_markdown(rows: Sequence[dict[str, Any]], metrics: Sequence[str] = tuple(METRICS)) -> str:
+    """A markdown table: mean ± 95 % CI (k/n = episodes with a finite value when not all)."""
+    head = ["scenario", "comm", "policy"] + [METRICS[k] for k in metrics]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for r in rows:
+        lines.append("| " + " | ".join([r["scenario"], r["comm"], f"`{r['policy']}`"]
+                                       + [_cell(r, k) for k in metrics]) + " |")
+    return "\n".join(lines)
+
+
+def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    """Rows as CSV (header = the keys of the first row)."""
+    import csv
+
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def report(rows: Sequence[dict[str, Any]], notes: Sequence[str], seeds: Sequence[int]) -> str:
+    """The printed / ``results.md`` report: a header line, the table, the notes."""
+    text = (f"Mean ± 95 % CI (t) over {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}); "
+            "(k/n): episodes with a finite value (reform metrics need a formed end).\n\n")
+    return text + to_markdown(rows) + "".join(f"\n\nNote: {n}" for n in notes)
+
+
+def write_outputs(cells: Sequence[Any], rows: Sequence[dict[str, Any]], notes: Sequence[str],
+                  seeds: Sequence[int], out: Path, plots: bool = True) -> list[Path]:
+    """``results.csv``, ``results.md``, ``episodes.json`` (every per-episode value) and, with
+    ``plots``, the plots of :func:`write_plots` into ``out``; returns the files written."""
+    out.mkdir(parents=True, exist_ok=True)
+    write_csv(rows, out / "results.csv")
+    (out / "results.md").write_text(report(rows, notes, seeds) + "\n")
+    episodes = [dict(scenario=c.scenario, comm=c.comm.name, policy=c.policy, seeds=list(seeds),
+                     **{k: v.tolist() for k, v in c.episodes.items()}) for c in cells]
+    (out / "episodes.json").write_text(json.dumps(episodes, default=float) + "\n")
+    files = [out / "results.csv", out / "results.md", out / "episodes.json"]
+    return files + (write_plots(cells, rows, out) if plots else [])
+
+
+def planner_report(res: Any, path: Path, seeds: Sequence[int], command: str = "",
+                   max_cycles: int | None = None) -> list[Path]:
+    """benchmarks/results/eval_planners.json and .md (issue 4, in the simulator)."""
+    keys = ("planned_cost", "reform_path_length_rel", "reform_path_length", "reform_time",
+            "formed", "formation_error_final", "collisions", "min_separation")
+    info: dict[str, Any] = {}
+    try:
+        import sys
+
+        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+        from common import machine_info
+        info = machine_info()
+    except ImportError:
+        pass
+    data = dict(machine=info, command=command, seeds=list(seeds), max_cycles=max_cycles,
+                wall_s=res.wall_s, notes=res.notes, rows=res.rows,
+                per_episode=[dict(scenario=c.scenario, comm=c.comm.name, policy=c.policy,
+                                  **{k: c.episodes[k].tolist() for k in keys}) for c in res.cells])
+    path.parent.mkdir(parents=True, exist_ok=True)
+    jpath, mpath = path.with_suffix(".json"), path.with_suffix(".md")
+    jpath.write_text(json.dumps(data, indent=1, default=float) + "\n")
+    mpath.write_text(
+        "# Consensus controller with each planner, in the simulator\n\n"
+        f"`{command}`: seeds {seeds[0]}..{seeds[-1]}, the default comm setting, episodes of "
+        f"{max_cycles} steps (0.1 s). Planned cost: the task cost (sum of straight-line "
+        "distances, m) of the assignment the planner chose from what the leader knew. Reform "
+        "path: total distance the vehicles travelled from the reform trigger (reset in "
+        "reform-v0; t = 115 s in obstacle-v0, where every planner shares the reset plan of "
+        "`--reset-planner`, exact by default) until the formation error last fell below "
+        "`formed_threshold`, in the formation frame (what the assignment minimises) and in the "
+        "world (includes the formation's own motion); time to re-form over the same interval; "
+        "averaged over the episodes formed at the end (k/n if not all). Mean ± 95 % CI (t). "
+        f"Wall time {res.wall_s:.0f} s.\n\n"
+        + to_markdown(res.rows, keys) + "\n")
+    return [jpath, mpath]
+
+
+
+
+
+def _figure(w: float, h: float) -> Figure:
+    fig = Figure(figsize=(w, h), dpi=100)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _grid(k: int, cols: int) -> tuple[int, int]:
+    cols = max(1, min(cols, k))
+    return math.ceil(k / cols), cols
+
+
+def plot_trajectory_grid(cells: Sequence[Any], path: Path, comm: str | None = None) -> Path:
+    """Trajectories of the first seed, one panel per policy, for comm setting ``comm``."""
+    names = [c.comm.name for c in cells]
+    comm = comm or ("default" if "default" in names else names[0])
+    chosen = [c for c in cells if c.comm.name == comm and c.trajectory is not None]
+    rows, cols = _grid(len(chosen), 3)
+    fig = _figure(5.2 * cols, 4.4 * rows)
+    for k, c in enumerate(chosen):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        plot_trajectories(ax, c.trajectory, group=c.group, obstacles=c.obstacles,
+                          slots_final=c.slots)
+        ax.set_title(f"{c.policy}\nfinal error {c.episodes['formation_error_final'][0]:.2f} m",
+                     fontsize=9)
+    fig.suptitle(f"{chosen[0].scenario}: trajectories, seed 0, comm {comm}")
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def plot_error_over_time(cells: Sequence[Any], path: Path, threshold: float = 1.0) -> Path:
+    """Formation error over time: median over seeds per policy, one panel per comm setting."""
+    comms = list(dict.fromkeys(c.comm.name for c in cells))
+    rows, cols = _grid(len(comms), 3)
+    fig = _figure(5.0 * cols, 3.6 * rows)
+    for k, name in enumerate(comms):
+        ax = fig.add_subplot(rows, cols, k + 1)
+        for c in (c for c in cells if c.comm.name == name):
+            err = np.where(np.isfinite(c.formation_error), c.formation_error, np.nan)
+            med = np.nanmedian(err, axis=1)
+            lo, hi = np.nanpercentile(err, 25, axis=1), np.nanpercentile(err, 75, axis=1)
+            line, = ax.plot(c.time, med, lw=1.2, label=c.policy)
+            ax.fill_between(c.time, lo, hi, color=line.get_color(), alpha=0.15, lw=0)
+        ax.axhline(threshold, ls="--", c="grey", lw=0.8)
+        ax.set_yscale("log")
+        ax.set(title=f"comm {name}", xlabel="time (s)", ylabel="formation error (m RMS)")
+        ax.grid(True, lw=0.4, alpha=0.4)
+        ax.legend(fontsize=7)
+    fig.suptitle(f"{cells[0].scenario}: formation error (median, 25-75 % band)")
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def plot_metrics_vs_delay(rows: Sequence[dict[str, Any]], path: Path,
+                          metrics: dict[str, str]) -> Path:
+    """Every metric against the configured maximum delay (s), mean ± 95 % CI per policy."""
+    r_rows, cols = _grid(len(metrics), 3)
+    fig = _figure(4.6 * cols, 3.3 * r_rows)
+    losses = sorted({r["packet_loss"] for r in rows})
+    series = list(dict.fromkeys((r["policy"], r["packet_loss"]) for r in rows))
+    ticks = sorted({(r["max_delay_s"], r["comm"].split("+")[0]) for r in rows})
+    for k, (key, title) in enumerate(metrics.items()):
+        ax = fig.add_subplot(r_rows, cols, k + 1)
+        for pol, loss in series:
+            sel = sorted((r for r in rows if r["policy"] == pol and r["packet_loss"] == loss),
+                         key=lambda r: r["max_delay_s"])
+            x = [r["max_delay_s"] for r in sel]
+            y = [r[f"{key}_mean"] for r in sel]
+            e = [r[f"{key}_ci95"] if np.isfinite(r[f"{key}_ci95"]) else 0.0 for r in sel]
+            label = pol if len(losses) == 1 else f"{pol}, loss {loss:g}"
+            ax.errorbar(x, y, yerr=e, marker="o", ms=3, capsize=2, lw=1, label=label)
+        ax.set_xticks([t[0] for t in ticks], [f"{t[0]:.2f}\n{t[1]}" for t in ticks], fontsize=7)
+        ax.set(title=title, xlabel="max delay (s)")
+        if key.startswith("formation_error"):
+            ax.set_yscale("log")  # random is two orders of magnitude above the controllers
+        ax.grid(True, lw=0.4, alpha=0.4)
+        if k == 0:
+            ax.legend(fontsize=6)
+    fig.suptitle(f"{rows[0]['scenario']}: metrics against delay (mean ± 95 % CI)")
+    fig.tight_layout()
+    fig.savefig(path)
+    return path
+
+
+def write_plots(cells: Sequence[Any], rows: Sequence[dict[str, Any]], out: Path) -> list[Path]:
+    """All plots of the module docstring into ``out``; returns the files written."""
+    from uuv_env.env import make_config
+
+    files = []
+    for sc in dict.fromkeys(c.scenario for c in cells):
+        mine = [c for c in cells if c.scenario == sc]
+        files.append(plot_trajectory_grid(mine, out / f"trajectories_{sc}.png"))
+        files.append(plot_error_over_time(mine, out / f"formation_error_{sc}.png",
+                                          make_config(sc).formed_threshold))
+        files.append(plot_metrics_vs_delay([r for r in rows if r["scenario"] == sc],
+                                           out / f"metrics_vs_delay_{sc}.png", METRICS))
+    return files

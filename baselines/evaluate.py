@@ -1,0 +1,464 @@
+"""Evaluate policies x scenarios x seeds x communication settings on identical episodes.
+
+The default invocation is the mission's main comparison (under a minute on 2 cores)::
+
+    python -m baselines.evaluate            # or: uuv-env evaluate
+    python -m baselines.evaluate --scenarios keep-v0 reform-v0 \\
+        --policies random consensus consensus:iaco models/keep-v0 --seeds 20 \\
+        --delays none default 1.5margin --loss 0 --out out/eval
+
+**Policies**: ``random``; ``consensus`` = ``ConsensusPolicy.tuned`` (with obstacles: + the
+``ObstacleAvoidance`` of ``scripted_policy``) and the scenario's default planner (``exact``;
+keep-v0 never plans); ``consensus:PLANNER`` with the config override ``planner=PLANNER``
+(``exact``, ``fixed``, and from ``baselines.assignment`` ``iaco``, ``iaco-2opt``, ``aco``,
+``pso``, ``greedy``; not repeated where the scenario never plans); ``scripted[:PLANNER]`` =
+consensus + avoidance everywhere (its separation field also acts while reform-v0 re-forms);
+a path: every ``baselines.train`` run under it (``model.zip``, ``config.json``
+[, ``vecnormalize.pkl``]) on the scenario it was trained on, with its saved config (action
+mode, observation frame, ...), observation normalisation and ``predict(deterministic=True)``
+on the (B*N, D) observations; ``models`` (default): the runs under ``models/<scenario>/``.
+
+**Identical episodes.** Every cell of a scenario is one batched ``Core`` (B = number of seeds)
+reset with the same seeds, so all policies start from the same states (they depend on scenario
+and seed only, not on action mode, delay or loss). Seeds start at ``--first-seed`` = 1000,
+never a reset seed of ``baselines.train`` (seed S + b). The cell's episode length, comm and
+planner settings override those saved with an SB3 model.
+
+**Comm settings** (``--delays`` x ``--loss``): ``none``; ``default`` (the scenario's: uniform
+delay up to 0.3 s); ``<x>margin``: constant delay of x times the consensus delay margin tau*
+(``delay_margin`` of the scenario's adjacency and pinning with the tuned gamma, coupling and
+pinning gain); a number: constant delay (s). The env rounds delays up to control periods.
+
+**Metrics** per episode: ``METRICS``, defined in :mod:`baselines.eval_plots` (formation error,
+reform path length and time, collisions, separation, control effort, planned cost); table:
+mean and t-based 95 % CI per (scenario, comm, policy), CSV and markdown.
+
+**Planner mode** (issue 4, in the simulator): ``--planners exact iaco ...`` runs
+``consensus:<planner>`` for each (default reform-v0 and obstacle-v0, 10 seeds, default comm,
+episodes of ``PLANNER_MAX_CYCLES`` = 240 s unless ``--set max_cycles=``: at reform-v0's 120 s
+only about half the consensus episodes have re-formed; in obstacle-v0 the reset plan is
+``--reset-planner`` = exact for all, so planners differ only at the reform trigger) and writes
+``benchmarks/results/eval_planners.json`` and ``.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import baselines.assignment  # noqa: F401  (registers the "iaco", "aco", ... planners)
+from uuv_env import comms
+from uuv_env.config import EnvConfig
+from uuv_env.core import Core
+from uuv_env.env import make_config
+from uuv_env.planning import make_planner
+from uuv_env.scenarios import get_scenario
+
+from .eval_plots import METRICS, planner_report, report, table_rows, write_outputs
+from .policies import BatchPolicy, RandomPolicy, run_batched
+from .sb3_policy import SB3Policy, find_models, load_model
+
+__all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "SB3Policy",
+           "consensus_margin", "comm_settings", "resolve_policies", "find_models", "run_cell",
+           "evaluate", "main"]
+
+#: config fields a cell sets on every policy (also on an SB3 model's saved config)
+CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
+DEFAULT_POLICIES = ("random", "consensus", "consensus:iaco", "models")
+DEFAULT_DELAYS = ("none", "default", "1.5margin")
+FIRST_SEED = 1000
+PLANNER_MAX_CYCLES = 2400
+REPO = Path(__file__).resolve().parents[1]
+ALL_PLANNERS = ("exact", "iaco", "iaco-2opt", "aco", "pso", "greedy", "fixed")
+
+
+@dataclass(frozen=True)
+class CommSetting:
+    """A communication setting: its label, config overrides and nominal values."""
+
+    name: str
+    overrides: tuple[tuple[str, Any], ...]
+    max_delay_s: float  # largest configured delay (s), before rounding to control periods
+    loss: float
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """A policy of the grid: ``kind`` is "random", "consensus", "scripted" or "sb3"."""
+
+    label: str
+    kind: str
+    planner: str | None = None
+    path: Path | None = None
+    scenario: str | None = None  # sb3: the scenario it was trained on
+
+
+@dataclass
+class CellResult:
+    """One (scenario, comm setting, policy) cell: per-episode metrics and time series."""
+
+    scenario: str
+    comm: CommSetting
+    policy: str
+    realised_delay_s: float
+    episodes: dict[str, np.ndarray]  # metric -> (B,)
+    time: np.ndarray  # (T,)
+    formation_error: np.ndarray  # (T, B)
+    trajectory: np.ndarray | None  # (T + 1, N, 2) of the first seed
+    group: np.ndarray | None = None
+    slots: np.ndarray | None = None
+    obstacles: np.ndarray | None = None
+    wall_s: float = 0.0
+    terminated: int = 0
+
+
+@dataclass
+class EvalResult:
+    """Everything :func:`evaluate` produced."""
+
+    cells: list[CellResult]
+    rows: list[dict[str, Any]]
+    notes: list[str] = field(default_factory=list)
+    files: list[Path] = field(default_factory=list)
+    wall_s: float = 0.0
+
+
+# ------------------------------------------------------------------ policies
+class _EffortRecorder(BatchPolicy):
+    """Wraps a policy and accumulates the per-environment sum of |clip(a)|^2 over vehicles."""
+
+    def __init__(self, inner: BatchPolicy, num_envs: int) -> None:
+        super().__init__(inner.num_vehicles)
+        self.inner = inner
+        self.total, self.steps = np.zeros(num_envs), 0
+        self.first_step: Any = None  # called once, before the first action
+
+    def reset(self, seed=None, mask: np.ndarray | None = None) -> None:
+        self.inner.reset(seed, mask)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        if self.first_step is not None:
+            self.first_step, hook = None, self.first_step
+            hook()
+        a = self.inner.act_batch(obs)
+        c = np.clip(a, -1.0, 1.0)
+        self.total += np.sum(c * c, axis=(1, 2)) / self.num_vehicles
+        self.steps += 1
+        return a
+
+
+class _PlanRecorder:
+    """Wraps the core's planner and records the task cost of every plan, in call order."""
+
+    def __init__(self, inner: Any) -> None:
+        self.inner, self.name, self.costs = inner, getattr(inner, "name", "planner"), []
+
+    def plan(self, positions: np.ndarray, task: Any, rng: np.random.Generator) -> Any:
+        result = self.inner.plan(positions, task, rng)
+        self.costs.append(float(result.cost))
+        return result
+
+
+def _sb3_spec(run: Path) -> PolicySpec:
+    path = run
+    if run.suffix == ".zip":  # a checkpoint: label it with its step count
+        run = run.parent.parent
+    saved = json.loads((run / "config.json").read_text())
+    algo = "sb3"
+    if (run / "train_info.json").is_file():
+        algo = json.loads((run / "train_info.json").read_text()).get("algo", algo)
+    try:
+        shown = run.resolve().relative_to(Path.cwd()).as_posix()
+    except ValueError:
+        shown = run.as_posix()
+    if path.suffix == ".zip":
+        shown += "@" + path.stem.removeprefix("model_").removesuffix("_steps")
+    return PolicySpec(f"{algo}:{shown}", "sb3", path=path,
+                      scenario=saved.get("scenario", saved.get("config", {}).get("scenario")))
+
+
+def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
+                     models_dir: Path = Path("models")) -> tuple[list[PolicySpec], list[str]]:
+    """Parse policy names (see the module docstring) into specs; returns (specs, notes)."""
+    out: list[PolicySpec] = []
+    notes: list[str] = []
+    for s in specs:
+        if s == "random":
+            out.append(PolicySpec("random", "random"))
+        elif s.partition(":")[0] in ("consensus", "scripted"):
+            head, _, planner = s.partition(":")
+            out.append(PolicySpec(s, head, planner=planner or None))
+        elif s == "models":
+            for sc in scenarios:
+                runs = find_models(models_dir / sc)
+                ckpts = sorted((models_dir / sc).glob("checkpoints/model_*_steps.zip"),
+                               key=lambda p: int(p.stem.split("_")[1]))
+                if not runs:
+                    notes.append(f"no SB3 models found in {models_dir / sc}/: skipped" + (
+                        f" (training in progress? latest checkpoint {ckpts[-1]}: pass it to "
+                        "--policies to evaluate it)" if ckpts else ""))
+                out += [_sb3_spec(r) for r in runs]
+        elif s.endswith(".zip") and Path(s).is_file():
+            out.append(_sb3_spec(Path(s)))
+        else:
+            runs = find_models(Path(s))
+            if not runs:
+                raise ValueError(f"policy {s!r}: not random, consensus[:planner], models, or a "
+                                 "directory holding baselines.train runs (model.zip + config.json)")
+            out += [_sb3_spec(r) for r in runs]
+    for spec in out:
+        if spec.kind == "sb3" and spec.scenario not in scenarios:
+            notes.append(f"{spec.label} was trained on {spec.scenario}, not in the grid: skipped")
+    return out, notes
+
+
+# ------------------------------------------------------------------ communication settings
+def consensus_margin(config: EnvConfig) -> float:
+    """Delay margin tau* (s) of the tuned consensus gains on ``config``'s graph and pinning."""
+    from .consensus import ConsensusPolicy, delay_margin
+
+    n = config.num_vehicles
+    gains = ConsensusPolicy.TUNED
+    return delay_margin(comms.static_adjacency(config.topology, n, config.adjacency),
+                        comms.pinning_vector(config.pinned_indices, n), gains.get("gamma", 1.0),
+                        gains.get("coupling", 1.0), gains.get("pinning_gain", 1.0))
+
+
+def comm_settings(scenario: str, delays: Sequence[str], losses: Sequence[float],
+                  overrides: dict[str, Any] | None = None) -> list[CommSetting]:
+    """The delay x loss grid of ``scenario`` (see the module docstring for the delay names)."""
+    base = make_config(scenario, **(overrides or {}))
+    out = []
+    for d in delays:
+        d = str(d)
+        if d in ("none", "0", "0.0"):
+            ov: dict[str, Any] = dict(delay="none")
+        elif d == "default":
+            dflt = make_config(scenario)
+            ov = dict(delay=dflt.delay, delay_time=dflt.delay_time, delay_jitter=dflt.delay_jitter)
+        elif d.endswith("margin"):
+            ov = dict(delay="constant", delay_time=float(d[:-6] or 1.0) * consensus_margin(base))
+        else:
+            ov = dict(delay="constant", delay_time=float(d.rstrip("s")))
+        for loss in losses:
+            cfg = base.with_overrides(**ov, packet_loss=float(loss))
+            name = d if d not in ("0", "0.0") else "none"
+            name += f"+loss{float(loss):g}" if len(losses) > 1 or loss else ""
+            out.append(CommSetting(name, tuple(sorted({**ov, "packet_loss": float(loss)}.items())),
+                                   cfg.max_delay, float(loss)))
+    return out
+
+
+# ------------------------------------------------------------------ running
+def _build(spec: PolicySpec, scenario: str, comm: CommSetting,
+           overrides: dict[str, Any]) -> tuple[BatchPolicy, EnvConfig]:
+    """The policy and the env config of one cell (an SB3 model keeps its saved config, with
+    the cell's ``CELL_KEYS`` and the user's overrides on top)."""
+    cell = dict(comm.overrides)
+    cell.update(overrides)
+    if spec.planner:
+        cell["planner"] = spec.planner
+    config = make_config(scenario, **cell)
+    if spec.kind == "random":
+        return RandomPolicy(config.num_vehicles, seed=0), config
+    if spec.kind in ("consensus", "scripted"):
+        from .avoidance import scripted_policy
+        from .consensus import ConsensusPolicy
+
+        if spec.kind == "scripted" or len(get_scenario(scenario).obstacles):
+            return scripted_policy(config, warn=False), config
+        return ConsensusPolicy.tuned(config, warn=False), config
+    model, saved, stats = load_model(spec.path)
+    config = saved.with_overrides(**{**{k: getattr(config, k) for k in CELL_KEYS}, **overrides})
+    return SB3Policy(model, stats, config.num_vehicles), config
+
+
+def run_cell(spec: PolicySpec, scenario: str, comm: CommSetting, seeds: Sequence[int],
+             overrides: dict[str, Any] | None = None, record: bool = True,
+             reset_planner: str | None = None) -> CellResult:
+    """Run one cell: ``spec`` on ``scenario`` with ``comm``, one episode per seed, batched.
+
+    ``reset_planner``: in scenarios that plan at reset *and* re-form later (obstacle-v0), plan
+    the reset with this planner and only the reform triggers with the cell's, so that every
+    planner re-forms from the same pre-trigger episodes.
+    """
+    policy, config = _build(spec, scenario, comm, overrides or {})
+    core = Core(config, len(seeds))
+    if spec.kind == "sb3":
+        shape = getattr(policy.model.observation_space, "shape", None)
+        if shape is not None and tuple(shape) != (core.layout.size,):
+            raise ValueError(f"{spec.label}: model observations {shape} != env ({core.layout.size},)")
+    rec = _EffortRecorder(policy, len(seeds))
+    plans = _PlanRecorder(core.planner)
+    sc = get_scenario(scenario)
+    if reset_planner and sc.plan_at_reset and sc.reform_times:
+        core.planner = make_planner(reset_planner)
+        rec.first_step = lambda: setattr(core, "planner", plans)  # after the reset plans
+    else:
+        core.planner = plans
+    start = None
+    if record:
+        core.reset(list(seeds))
+        start = core.state.phys[:2, 0].T.copy()
+    plans.costs.clear()
+    run = run_batched(rec, core, seeds, record_positions=record)
+    b = len(seeds)
+    # Every environment plans at reset (in index order) and at each reform trigger (all at the
+    # same step): the last B plans are each environment's last one, unless one was reset early.
+    planned = np.full(b, np.nan)
+    if len(plans.costs) >= b and not run.terminated.any():
+        planned = np.array(plans.costs[-b:])
+    s = run.summary
+    episodes = {
+        "formation_error_mean": s["formation_error_mean"], "formation_error_final": s["formation_error"],
+        "reform_path_length": s["reform_path_length"], "reform_path_length_rel": s["reform_path_length_rel"],
+        "reform_time": s["reform_time"], "formed": s["formed"].astype(float),
+        "collisions": s["collisions"].astype(float), "min_separation": s["min_separation_episode"],
+        "control_effort": rec.total / max(rec.steps, 1), "planned_cost": planned,
+    }
+    traj = None
+    if record:
+        traj = np.concatenate([start[None], run.positions[:, 0]], axis=0)
+    return CellResult(scenario, comm, spec.label, config.delay_steps_max * config.control_period,
+                      episodes, run.time, run.formation_error, traj,
+                      group=core.state.group[0].copy(), slots=core.slots_world()[0].copy(),
+                      obstacles=core.obstacles.copy(), wall_s=run.wall_time,
+                      terminated=int(run.terminated.sum()))
+
+
+# ------------------------------------------------------------------ the grid
+def _progress(items: list, enabled: bool):
+    """``items`` wrapped in a tqdm progress bar (if enabled and installed)."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        return items
+    return tqdm(items, desc="evaluate", unit="cell") if enabled else items
+
+
+def _plans(scenario: str) -> bool:
+    sc = get_scenario(scenario)
+    return bool(sc.plan_at_reset or sc.reform_times)
+
+
+def _applies(spec: PolicySpec, scenario: str, specs: Sequence[PolicySpec], notes: list[str]) -> bool:
+    """Whether ``spec`` runs in ``scenario``: SB3 runs only where trained; a planner variant
+    is skipped (with a note) where the scenario never plans and the same controller without a
+    planner override is in the grid (it would repeat that row exactly)."""
+    if spec.kind == "sb3":
+        return spec.scenario == scenario
+    if spec.planner and not _plans(scenario) \
+            and any(o.kind == spec.kind and not o.planner for o in specs):
+        note = f"{scenario} never plans: {spec.label} = {spec.kind}, not repeated"
+        if note not in notes:
+            notes.append(note)
+        return False
+    return True
+
+
+def evaluate(scenarios: Sequence[str] = ("keep-v0", "reform-v0"),
+             policies: Sequence[str] = DEFAULT_POLICIES,
+             seeds: Sequence[int] = range(FIRST_SEED, FIRST_SEED + 20),
+             delays: Sequence[str] = DEFAULT_DELAYS, losses: Sequence[float] = (0.0,),
+             overrides: dict[str, Any] | None = None, out: Path | None = Path("out/eval"),
+             plots: bool = True, progress: bool = True, reset_planner: str | None = None,
+             models_dir: Path = Path("models")) -> EvalResult:
+    """Run the grid, write ``results.csv``, ``results.md``, ``episodes.json`` and plots to
+    ``out`` (None: write nothing) and return the cells, table rows and notes."""
+    t0 = time.perf_counter()
+    seeds = [int(s) for s in seeds]
+    overrides = dict(overrides or {})
+    specs, notes = resolve_policies(policies, scenarios, models_dir)
+    grid = [(sc, comm, spec) for sc in scenarios for comm in comm_settings(sc, delays, losses, overrides)
+            for spec in specs if _applies(spec, sc, specs, notes)]
+    cells = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # e.g. delays beyond the margin, on purpose
+        for sc, comm, spec in _progress(grid, progress):
+            cells.append(run_cell(spec, sc, comm, seeds, overrides, reset_planner=reset_planner))
+    rows = table_rows(cells)
+    res = EvalResult(cells, rows, notes)
+    if out is not None:
+        res.files += write_outputs(cells, rows, notes, seeds, Path(out), plots)
+    res.wall_s = time.perf_counter() - t0
+    return res
+
+
+# ------------------------------------------------------------------ command line
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m baselines.evaluate",
+                                 description=__doc__.split("\n")[0])
+    ap.add_argument("--scenarios", nargs="+", default=None,
+                    help="default keep-v0 reform-v0 (planner mode: reform-v0 obstacle-v0)")
+    ap.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
+                    help="random | consensus | consensus:PLANNER | models | PATH (SB3 runs)")
+    ap.add_argument("--planners", nargs="*", default=None,
+                    help=f"planner mode: consensus with each planner ({' '.join(ALL_PLANNERS)})")
+    ap.add_argument("--seeds", type=int, default=None, help="episodes per cell (default 20; planners 10)")
+    ap.add_argument("--first-seed", type=int, default=FIRST_SEED,
+                    help=f"seeds first..first+S-1 (default {FIRST_SEED}: never a training reset seed)")
+    ap.add_argument("--delays", nargs="+", default=None,
+                    help="none | default | <x>margin | seconds (default none default 1.5margin; "
+                         "planner mode: default)")
+    ap.add_argument("--loss", nargs="+", type=float, default=[0.0], help="packet loss values")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                    help="EnvConfig override for every cell (repeatable), e.g. max_cycles=100")
+    ap.add_argument("--models-dir", type=Path, default=None,
+                    help="where `models` looks for <scenario>/ runs (default ./models, else the repo's)")
+    ap.add_argument("--out", type=Path, default=None, help="default out/eval (planners: out/eval_planners)")
+    ap.add_argument("--planner-out", type=Path, default=REPO / "benchmarks/results/eval_planners",
+                    help="planner mode: JSON and markdown path stem")
+    ap.add_argument("--reset-planner", default="exact",
+                    help="planner mode, scenarios with a later reform trigger: the reset plan's "
+                         "planner ('' = the compared planner itself)")
+    ap.add_argument("--no-plots", action="store_true")
+    ap.add_argument("--no-progress", action="store_true")
+    return ap
+
+
+def _default_models_dir() -> Path:
+    return Path("models") if Path("models").is_dir() else REPO / "models"
+
+
+def main(argv: list[str] | None = None) -> EvalResult:
+    """Command-line entry point (``uuv-env evaluate`` forwards here)."""
+    from .train import parse_overrides
+
+    args = _parser().parse_args(argv)
+    planner_mode = args.planners is not None
+    planners = (args.planners or list(ALL_PLANNERS)) if planner_mode else []
+    scenarios = args.scenarios or (["reform-v0", "obstacle-v0"] if planner_mode else ["keep-v0", "reform-v0"])
+    count = args.seeds if args.seeds is not None else (10 if planner_mode else 20)
+    seeds = list(range(args.first_seed, args.first_seed + count))
+    delays = args.delays or (["default"] if planner_mode else list(DEFAULT_DELAYS))
+    policies = [f"consensus:{p}" for p in planners] if planner_mode else args.policies
+    out = args.out or Path("out/eval_planners" if planner_mode else "out/eval")
+    overrides = parse_overrides(args.overrides)
+    if planner_mode:  # long enough for every consensus episode to re-form (reform-v0: ~180 s)
+        overrides.setdefault("max_cycles", PLANNER_MAX_CYCLES)
+    res = evaluate(scenarios, policies, seeds, delays, args.loss, overrides,
+                   out, plots=not args.no_plots, progress=not args.no_progress,
+                   models_dir=args.models_dir or _default_models_dir(),
+                   reset_planner=args.reset_planner if planner_mode else None)
+    if planner_mode:
+        import shlex
+        import sys
+
+        cmd = shlex.join(["python", "-m", "baselines.evaluate", *(sys.argv[1:] if argv is None else argv)])
+        res.files += planner_report(res, args.planner_out, seeds, cmd, overrides["max_cycles"])
+    print(report(res.rows, res.notes, seeds))
+    print(f"\n{len(res.cells)} cells x {len(seeds)} seeds in {res.wall_s:.1f} s; wrote "
+          + ", ".join(str(p) for p in res.files))
+    return res
+
+
+if __name__ == "__main__":
+    main()
