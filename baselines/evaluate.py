@@ -7,12 +7,14 @@ The default invocation is the mission's main comparison (under a minute on 2 cor
         --policies random consensus consensus:iaco models/keep-v0 --seeds 20 \\
         --delays none default 1.5margin --loss 0 --out out/eval
 
-**Policies**: ``random``; ``consensus`` = ``ConsensusPolicy.tuned`` (with obstacles: + the
-``ObstacleAvoidance`` of ``scripted_policy``) and the scenario's default planner (``exact``;
-keep-v0 never plans); ``consensus:PLANNER`` with the config override ``planner=PLANNER``
-(``exact``, ``fixed``, and from ``baselines.assignment`` ``iaco``, ``iaco-2opt``, ``aco``,
-``pso``, ``greedy``; not repeated where the scenario never plans); ``scripted[:PLANNER]`` =
-consensus + avoidance everywhere (its separation field also acts while reform-v0 re-forms);
+**Policies**: ``random``; ``consensus`` = the scripted baseline of the mission,
+``scripted_policy``: ``ConsensusPolicy.tuned`` plus ``ObstacleAvoidance`` (obstacles and the
+vehicle-vehicle separation field; the same policy as ``make_policy("consensus")`` and
+``uuv-env demo``), with the scenario's default planner (``exact``; keep-v0 never plans);
+``consensus:PLANNER`` with the config override ``planner=PLANNER`` (``exact``, ``fixed``, and
+from ``baselines.assignment`` ``iaco``, ``iaco-2opt``, ``aco``, ``pso``, ``greedy``; not repeated
+where the scenario never plans); ``consensus-bare[:PLANNER]`` = ``ConsensusPolicy.tuned``
+alone, without any avoidance term; ``scripted[:PLANNER]`` is an alias of ``consensus``;
 a path: every ``baselines.train`` run under it (``model.zip``, ``config.json``
 [, ``vecnormalize.pkl``]) on the scenario it was trained on, with its saved config (action
 mode, observation frame, ...), observation normalisation and ``predict(deterministic=True)``
@@ -92,7 +94,7 @@ class CommSetting:
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """A policy of the grid: ``kind`` is "random", "consensus", "scripted" or "sb3"."""
+    """A policy of the grid: ``kind`` is "random", "consensus", "consensus-bare" or "sb3"."""
 
     label: str
     kind: str
@@ -193,9 +195,10 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
     for s in specs:
         if s == "random":
             out.append(PolicySpec("random", "random"))
-        elif s.partition(":")[0] in ("consensus", "scripted"):
+        elif s.partition(":")[0] in ("consensus", "scripted", "consensus-bare"):
             head, _, planner = s.partition(":")
-            out.append(PolicySpec(s, head, planner=planner or None))
+            kind = "consensus" if head == "scripted" else head
+            out.append(PolicySpec(s, kind, planner=planner or None))
         elif s == "models":
             for sc in scenarios:
                 runs = find_models(models_dir / sc)
@@ -269,12 +272,13 @@ def _build(spec: PolicySpec, scenario: str, comm: CommSetting,
     config = make_config(scenario, **cell)
     if spec.kind == "random":
         return RandomPolicy(config.num_vehicles, seed=0), config
-    if spec.kind in ("consensus", "scripted"):
+    if spec.kind == "consensus":
         from .avoidance import scripted_policy
+
+        return scripted_policy(config, warn=False), config
+    if spec.kind == "consensus-bare":
         from .consensus import ConsensusPolicy
 
-        if spec.kind == "scripted" or len(get_scenario(scenario).obstacles):
-            return scripted_policy(config, warn=False), config
         return ConsensusPolicy.tuned(config, warn=False), config
     model, saved, stats = load_model(spec.path)
     config = saved.with_overrides(**{**{k: getattr(config, k) for k in CELL_KEYS}, **overrides})

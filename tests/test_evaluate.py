@@ -171,3 +171,13 @@ def test_cli_forwards_evaluate(tmp_path):
                      "--delays", "none", "--set", "max_cycles=5", "--out", str(out),
                      "--no-plots", "--no-progress"]) == 0
     assert (out / "results.csv").is_file()
+
+
+def test_consensus_is_the_scripted_baseline_everywhere():
+    """Catches the evaluation's "consensus" drifting from the CLI's make_policy("consensus"):
+    both must be the consensus controller with avoidance; "consensus-bare" drops avoidance."""
+    from baselines.evaluate import resolve_policies
+
+    specs, _ = resolve_policies(["consensus", "scripted:iaco", "consensus-bare"], ["reform-v0"])
+    assert [s.kind for s in specs] == ["consensus", "consensus", "consensus-bare"]
+    assert specs[1].planner == "iaco"
