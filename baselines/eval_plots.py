@@ -234,7 +234,12 @@ def plot_error_over_time(cells: Sequence[Any], path: Path, threshold: float = 1.
 
 def plot_metrics_vs_delay(rows: Sequence[dict[str, Any]], path: Path,
                           metrics: dict[str, str]) -> Path:
-    """Every metric against the configured maximum delay (s), mean ± 95 % CI per policy."""
+    """Every metric against the configured maximum delay (s), mean ± 95 % CI per policy.
+
+    Metrics without a finite value in any row (e.g. the planned cost where nothing plans) are
+    left out rather than drawn as empty panels."""
+    metrics = {k: t for k, t in metrics.items()
+               if any(np.isfinite(r.get(f"{k}_mean", np.nan)) for r in rows)}
     r_rows, cols = _grid(len(metrics), 3)
     fig = _figure(4.6 * cols, 3.3 * r_rows)
     losses = sorted({r["packet_loss"] for r in rows})
@@ -258,7 +263,7 @@ def plot_metrics_vs_delay(rows: Sequence[dict[str, Any]], path: Path,
         if k == 0:
             ax.legend(fontsize=6)
     fig.suptitle(f"{rows[0]['scenario']}: metrics against delay (mean ± 95 % CI)")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     fig.savefig(path)
     return path
 
