@@ -7,17 +7,17 @@ force, and check that every registered planner returns a feasible plan.
 
 from __future__ import annotations
 
-import itertools
 import math
 
 import numpy as np
+from brute_force import brute_joint_squared
 import pytest
 
 import baselines.assignment  # noqa: F401  (registers the planners)
 from uuv_env.env import make_config
 from uuv_env.planning import FormationTask, SubFormation, list_planners, make_planner
 from uuv_env.scenarios import get_scenario
-from uuv_env.shapes import align_similarity, make_shape
+from uuv_env.shapes import make_shape
 
 
 def two_groups(rotation, cost: str, n_tri: int = 3, n_col: int = 3, spacing: float = 8.0):
@@ -38,20 +38,7 @@ def rot(theta: float) -> np.ndarray:
     return np.array([[math.cos(theta), -math.sin(theta)], [math.sin(theta), math.cos(theta)]])
 
 
-def brute_force_squared(P: np.ndarray, task: FormationTask) -> float:
-    """Global optimum of the squared joint problem: every permutation, each with the
-    closed-form constrained least-squares pose per sub-formation."""
-    group, best = task.slot_group, math.inf
-    for perm in itertools.permutations(range(len(P))):
-        inv = np.argsort(perm)  # inv[slot] = vehicle
-        total = 0.0
-        for j, s in enumerate(task.subformations):
-            V = inv[group == j]
-            al = align_similarity(P[V], s.shape, s.a_min, s.a_max, (s.region_lo, s.region_hi),
-                                  s.rotation)
-            total += float(np.sum((al.slots - P[V]) ** 2))
-        best = min(best, total)
-    return best
+brute_force_squared = brute_joint_squared
 
 
 def assert_valid_plan(res, P: np.ndarray, task: FormationTask) -> None:

@@ -6,6 +6,7 @@ import itertools
 import math
 
 import numpy as np
+from brute_force import brute_joint_squared
 import pytest
 from scipy.optimize import linear_sum_assignment
 
@@ -33,21 +34,7 @@ def perms(n: int) -> np.ndarray:
     return np.array(list(itertools.permutations(range(n))))
 
 
-def brute_joint(P, task) -> float:
-    """Exact optimum of the squared joint problem: every permutation, each with its
-    optimal constrained pose per sub-formation (closed form, itself checked against a
-    rotation x scale grid in test_shapes)."""
-    group, best = task.slot_group, math.inf
-    for perm in perms(len(P)):
-        inv = np.argsort(perm)  # inv[slot] = vehicle
-        total = 0.0
-        for j, s in enumerate(task.subformations):
-            V = inv[group == j]
-            al = align_similarity(P[V], s.shape, s.a_min, s.a_max, (s.region_lo, s.region_hi),
-                                  s.rotation)
-            total += float(np.sum((al.slots - P[V]) ** 2))
-        best = min(best, total)
-    return best
+brute_joint = brute_joint_squared
 
 
 def random_similarity(S, rng, scale=(0.5, 3.0), shift=10.0):

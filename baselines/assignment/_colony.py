@@ -28,7 +28,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._common import cost_floor
+from dataclasses import dataclass
+
+from ._common import (
+    assignment_cost,
+    check_float,
+    check_int,
+    check_patience,
+    check_rng,
+    cost_floor,
+    validate_cost,
+)
+from .greedy import greedy_perm
+from .local_search import check_local_search
 
 RACE_MAX_N = 64
 """Largest n for which the exponential race (rather than the roulette wheel) is used."""
@@ -143,3 +155,41 @@ def _repair(perms: np.ndarray, free: np.ndarray) -> None:
 def ant_costs(c: np.ndarray, perms: np.ndarray) -> np.ndarray:
     """Total cost of each row of ``perms`` (m, n) -> (m,) (same units as ``c``)."""
     return c[np.arange(c.shape[0])[None, :], perms].sum(axis=1)
+
+
+def initial_pheromone(c: np.ndarray) -> float:
+    """``tau0 = 1 / (n * C_greedy)`` (1/cost units), C_greedy floored at ``cost_floor``."""
+    return 1.0 / (c.shape[0] * max(assignment_cost(c, greedy_perm(c)), cost_floor(c)))
+
+
+@dataclass(frozen=True)
+class ColonySetup:
+    """The validated inputs shared by ACO and IACO (see their ``solve`` docstrings)."""
+
+    c: np.ndarray
+    ants: int
+    iter_max: int
+    alpha: float
+    beta: float
+    rho: float
+    q: float
+    patience: int | None
+    mode: str
+    floor: float
+    tau0: float
+
+
+def check_colony(cost, rng, *, ants, iter_max, alpha, beta, rho, q, patience, local_search,
+                 tau0) -> ColonySetup:
+    """Validate the common colony parameters (ValueError/TypeError naming the field)."""
+    check_rng(rng)
+    c = validate_cost(cost)
+    return ColonySetup(
+        c=c, ants=check_int("ants", ants, 1), iter_max=check_int("iter_max", iter_max, 1),
+        alpha=check_float("alpha", alpha, 0.0, 1e3), beta=check_float("beta", beta, 0.0, 1e3),
+        rho=check_float("rho", rho, 0.0, 1.0, lo_open=True),
+        q=check_float("q", q, 0.0, np.inf, lo_open=True), patience=check_patience(patience),
+        mode=check_local_search(local_search), floor=cost_floor(c),
+        tau0=check_float("tau0", initial_pheromone(c) if tau0 is None else tau0, 0.0, np.inf,
+                         lo_open=True),
+    )

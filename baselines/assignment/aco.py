@@ -22,18 +22,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._colony import WEIGHT_FLOOR, ant_costs, construct, heuristic_power
+from ._colony import WEIGHT_FLOOR, ant_costs, check_colony, construct, heuristic_power
 from ._common import (
     AssignmentResult,
-    check_float,
-    check_int,
-    check_patience,
-    check_rng,
-    cost_floor,
-    validate_cost,
 )
-from .iaco import DEFAULT_PATIENCE, initial_pheromone
-from .local_search import BestSoFar, check_local_search
+from .iaco import DEFAULT_PATIENCE
+from .local_search import BestSoFar
 
 
 def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: float = 1.0,
@@ -59,20 +53,11 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
     Returns:
         AssignmentResult (name "aco").
     """
-    check_rng(rng)
-    c = validate_cost(cost)
+    s = check_colony(cost, rng, ants=ants, iter_max=iter_max, alpha=alpha, beta=beta, rho=rho,
+                     q=q, patience=patience, local_search=local_search, tau0=tau0)
+    c, m, iter_max, alpha, beta, rho, q = s.c, s.ants, s.iter_max, s.alpha, s.beta, s.rho, s.q
+    patience, mode, floor, tau0 = s.patience, s.mode, s.floor, s.tau0
     n = c.shape[0]
-    m = check_int("ants", ants, 1)
-    iter_max = check_int("iter_max", iter_max, 1)
-    alpha = check_float("alpha", alpha, 0.0, 1e3)
-    beta = check_float("beta", beta, 0.0, 1e3)
-    rho = check_float("rho", rho, 0.0, 1.0, lo_open=True)
-    q = check_float("q", q, 0.0, np.inf, lo_open=True)
-    patience = check_patience(patience)
-    mode = check_local_search(local_search)
-    floor = cost_floor(c)
-    tau0 = check_float("tau0", initial_pheromone(c) if tau0 is None else tau0, 0.0, np.inf,
-                       lo_open=True)
 
     etab = heuristic_power(c, beta)
     tau = np.full((n, n), tau0)

@@ -29,27 +29,22 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._colony import WEIGHT_FLOOR, LocalUpdate, ant_costs, construct, heuristic_power
+from ._colony import (
+    WEIGHT_FLOOR,
+    LocalUpdate,
+    ant_costs,
+    check_colony,
+    construct,
+    heuristic_power,
+)
 from ._common import (
     AssignmentResult,
-    assignment_cost,
     check_float,
-    check_int,
-    check_patience,
-    check_rng,
-    cost_floor,
-    validate_cost,
 )
-from .greedy import greedy_perm
-from .local_search import BestSoFar, check_local_search
+from .local_search import BestSoFar
 
 DEFAULT_PATIENCE = 30
 """Default early stop: iterations without improvement of the best-so-far cost."""
-
-
-def initial_pheromone(c: np.ndarray) -> float:
-    """``tau0 = 1 / (n * C_greedy)`` (1/cost units), C_greedy floored at ``cost_floor``."""
-    return 1.0 / (c.shape[0] * max(assignment_cost(c, greedy_perm(c)), cost_floor(c)))
 
 
 def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: float = 1.0,
@@ -79,23 +74,14 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
     Returns:
         AssignmentResult (name "iaco").
     """
-    check_rng(rng)
-    c = validate_cost(cost)
-    n = c.shape[0]
-    m = check_int("ants", ants, 1)
-    iter_max = check_int("iter_max", iter_max, 1)
-    alpha = check_float("alpha", alpha, 0.0, 1e3)
-    beta = check_float("beta", beta, 0.0, 1e3)
+    s = check_colony(cost, rng, ants=ants, iter_max=iter_max, alpha=alpha, beta=beta, rho=rho,
+                     q=q, patience=patience, local_search=local_search, tau0=tau0)
     theta = check_float("theta", theta, 0.0, 1.0)
-    rho = check_float("rho", rho, 0.0, 1.0, lo_open=True)
-    q = check_float("q", q, 0.0, np.inf, lo_open=True)
-    patience = check_patience(patience)
-    mode = check_local_search(local_search)
     if evaporation not in ("all", "best"):
         raise ValueError(f"evaporation must be 'all' or 'best', got {evaporation!r}")
-    floor = cost_floor(c)
-    tau0 = check_float("tau0", initial_pheromone(c) if tau0 is None else tau0, 0.0, np.inf,
-                       lo_open=True)
+    c, m, iter_max, alpha, beta, rho, q = s.c, s.ants, s.iter_max, s.alpha, s.beta, s.rho, s.q
+    patience, mode, floor, tau0 = s.patience, s.mode, s.floor, s.tau0
+    n = c.shape[0]
 
     etab = heuristic_power(c, beta)
     dev = np.zeros((n, n))            # tau - tau0; tau starts at tau0 everywhere
