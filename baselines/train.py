@@ -40,6 +40,39 @@ Accel mode gets to a few metres in about half the samples (the policy does not h
 discover the thrust/torque coupling of the underactuated hull); both then plateau near 2 m
 within these budgets, far from the consensus controller: longer training is needed. The
 smaller initial exploration noise did not help, so SB3's default (``log_std_init=0``) is kept.
+
+Full-length episodes and the action scale (second round of experiments, keep-v0 at its full
+900 steps, 8 envs x 9 vehicles, seed 0, 2 M timesteps each, ~70-90 s each; deterministic
+episode-mean formation error over 8 evaluation seeds, m). The default vehicle has little yaw
+authority and is directionally unstable: a saturated PD law on the observed slot error
+(``a = clip(-0.05 e - 0.3 e', (0.15, 0.06))`` + slot acceleration) holds 0.20 m, the same law
+with a lateral limit of 0.12 m/s^2 already drifts to 1.4 m and unsaturated to 1.7-22 m. With
+``accel_max=1`` almost the whole action box is destabilising, and so is any exploration
+noise. ``--set accel_max=0.08`` (the action box is +-0.08 m/s^2 of hand-point acceleration)
+makes every action safe: then even bang-bang PD holds 0.6 m and zero / random actions 10 m.
+
+======================================================  =========
+PPO run (full 900-step episodes unless noted)           error (m)
+======================================================  =========
+accel_max 1.0, log_std_init 0                            20.2
+accel_max 1.0, log_std_init -2                           31.9
+accel_max 0.3, log_std_init 0 / -1 / -2                  17.7 / 14.3 / 22.5
+accel_max 0.08, log_std_init 0 / -1                      35.7 / 11.1
+accel_max 0.08, log_std -1, gamma 0.995, lambda 0.98     10.9
+same, trained on max_cycles=300                          11.9 (1.7 on its 300-step episodes)
+======================================================  =========
+
+PPO does not learn the tracking law here: a least-squares fit of its actions on the own slot
+error and error rate has R^2 < 0.1 and gains ~0.02-0.1 of the wrong sign in places, against
+-0.6 and -3.8 (normalised) for the PD law above. Each action moves the error by ~1e-3 m in
+the next second, so the on-policy advantage estimates carry almost no signal. SAC (its
+``DEFAULTS``, on max_cycles=300, accel_max 0.08) did learn: episode-mean error 2.6 -> 1.06 m
+in its first 0.56 M timesteps (~200 s; SAC runs ~2,700 timesteps/s here against ~25,000 for
+PPO). The shipped models (``models/*/README.md``) are therefore SAC with ``accel_max=0.08``
+and a 1 M-transition buffer (the default 100 k holds only ~1.5 episodes of 8 x 9 slots),
+trained 1200 s each (``--time-limit``): keep-v0 3.4 M timesteps, 0.47 m against the consensus
+controller's 0.12 m (20 seeds; 3.9x, still improving); reform-v0 3.3 M timesteps, 6.8 m against
+8.6 m (0.79x).
 """
 
 from __future__ import annotations
@@ -163,8 +196,12 @@ def _make_model(algo: str, venv, seed: int, hp: dict[str, Any], tensorboard: str
                policy_kwargs=policy_kwargs, verbose=0, **hp)
 
 
-def _episode_metrics_callback():
-    """Logs the episode-end team metrics (``rollout/formation_error_mean`` ...) per rollout."""
+def _episode_metrics_callback(echo: bool = False):
+    """Logs the episode-end team metrics (``rollout/formation_error_mean`` ...) per rollout.
+
+    ``echo``: also print one line per rollout with finished episodes (timesteps, wall time,
+    the metrics), so a run can be followed without TensorBoard.
+    """
     from stable_baselines3.common.callbacks import BaseCallback
 
     class EpisodeMetrics(BaseCallback):
@@ -172,6 +209,7 @@ def _episode_metrics_callback():
 
         def __init__(self) -> None:
             super().__init__()
+            self.t0 = time.perf_counter()
             self.values: dict[str, list[float]] = {k: [] for k in self.KEYS}
             self.history: list[dict[str, float]] = []
 
@@ -188,9 +226,26 @@ def _episode_metrics_callback():
                 for k, v in means.items():
                     self.logger.record(f"rollout/{k}", v)
                 self.history.append({"timesteps": int(self.num_timesteps), **means})
+                if echo:
+                    print(f"[{time.perf_counter() - self.t0:7.1f} s] {self.num_timesteps:>9d} steps  "
+                          + "  ".join(f"{k} {v:.3f}" for k, v in means.items()), flush=True)
                 self.values = {k: [] for k in self.KEYS}
 
     return EpisodeMetrics()
+
+
+def _time_limit_callback(seconds: float):
+    """Stops ``learn`` once ``seconds`` of wall time have passed since training started."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class TimeLimit(BaseCallback):
+        def _on_training_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_step(self) -> bool:
+            return time.perf_counter() - self.t0 < seconds
+
+    return TimeLimit()
 
 
 def _has_progress_bar_deps() -> bool:
@@ -212,7 +267,8 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
           seed: int = 0, out: str | Path = "runs/run", overrides: dict[str, Any] | None = None,
           normalize: bool = True, tensorboard: bool = False, checkpoint_every: int = 0,
           progress_bar: bool = True, hyperparams: dict[str, Any] | None = None,
-          command: str | None = None) -> Path:
+          command: str | None = None, print_metrics: bool = False,
+          time_limit: float | None = None) -> Path:
     """Train ``algo`` on ``scenario`` and save everything into ``out``; returns ``out``.
 
     Args:
@@ -220,6 +276,10 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         checkpoint_every: timesteps between checkpoints (0: a fifth of ``timesteps``).
         hyperparams: override :data:`DEFAULTS` of the algorithm.
         command: the command line recorded in ``train_info.json`` (default ``sys.argv``).
+        print_metrics: print the episode-end metrics once per rollout (see
+            :func:`_episode_metrics_callback`).
+        time_limit: stop training (and save as usual) after this many seconds of ``learn``;
+            ``train_info.json`` records the timesteps actually done and ``stopped_by_time_limit``.
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -239,11 +299,12 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
     venv = make_training_env(config, num_envs, normalize, norm_reward=(algo == "ppo"), gamma=hp["gamma"])
     model = _make_model(algo, venv, seed, hp, str(out / "tb") if tensorboard else None)
     every = checkpoint_every or max(timesteps // 5, 1)
-    metrics = _episode_metrics_callback()
+    metrics = _episode_metrics_callback(echo=print_metrics)
     callbacks = CallbackList([
         CheckpointCallback(save_freq=max(every // venv.num_envs, 1), save_path=str(out / "checkpoints"),
                            name_prefix="model", save_vecnormalize=normalize),
         metrics,
+        *([_time_limit_callback(time_limit)] if time_limit else []),
     ])
     if progress_bar and not _has_progress_bar_deps():
         warnings.warn("progress bar disabled: SB3's progress bar needs tqdm and rich "
@@ -266,7 +327,10 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         "timesteps_per_s": round(model.num_timesteps / wall, 1) if wall > 0 else None,
         "hyperparams": hp, "overrides": _jsonable(overrides), "started_utc": started,
         "torch_threads": torch.get_num_threads(), "versions": _versions(),
+        "time_limit_s": time_limit,
+        "stopped_by_time_limit": bool(time_limit) and int(model.num_timesteps) < timesteps,
         "episode_metrics": metrics.history[-5:],
+        "episode_metrics_history": metrics.history,
     }
     (out / "train_info.json").write_text(json.dumps(info, indent=2, default=str) + "\n")
     venv.close()
@@ -325,10 +389,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--tensorboard", action="store_true", help="log to OUT/tb")
     p.add_argument("--checkpoint-every", type=int, default=0, help="timesteps (0: timesteps / 5)")
     p.add_argument("--no-progress-bar", action="store_true")
+    p.add_argument("--print-metrics", action="store_true",
+                   help="print the episode-end metrics once per rollout")
+    p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
+                   help="stop training after this wall time (the model is saved as usual)")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch default)")
     for name in ("n_steps", "batch_size", "n_epochs", "gradient_steps", "buffer_size", "learning_starts"):
         p.add_argument("--" + name.replace("_", "-"), type=int, default=None)
-    for name in ("learning_rate", "gamma", "ent_coef", "log_std_init"):
+    for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "log_std_init"):
         p.add_argument("--" + name.replace("_", "-"), type=float, default=None)
     p.add_argument("--net-arch", type=str, default=None, help="hidden sizes, e.g. 64,64")
     return p
@@ -344,7 +412,7 @@ def main(argv: list[str] | None = None) -> Path:
     overrides = {"action_mode": args.action_mode, **parse_overrides(args.overrides)}
     hp: dict[str, Any] = {}
     for name in ("n_steps", "batch_size", "n_epochs", "gradient_steps", "buffer_size", "learning_starts",
-                 "learning_rate", "gamma", "ent_coef", "log_std_init"):
+                 "learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "log_std_init"):
         value = getattr(args, name)
         if value is not None:
             if name not in DEFAULTS[args.algo]:
@@ -357,7 +425,8 @@ def main(argv: list[str] | None = None) -> Path:
     out = train(args.scenario, args.algo, args.timesteps, args.num_envs, args.seed, args.out, overrides,
                 normalize=not args.no_normalize, tensorboard=args.tensorboard,
                 checkpoint_every=args.checkpoint_every, progress_bar=not args.no_progress_bar,
-                hyperparams=hp, command=command)
+                hyperparams=hp, command=command, print_metrics=args.print_metrics,
+                time_limit=args.time_limit)
     info = json.loads((out / "train_info.json").read_text())
     last = info["episode_metrics"][-1] if info["episode_metrics"] else {}
     err = last.get("formation_error_mean", math.nan)
