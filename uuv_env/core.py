@@ -343,9 +343,12 @@ class Core:
             return
         nxt = np.minimum(st.reform_index, self._reform_times.size - 1)
         due = (st.reform_index < self._reform_times.size) & (t >= self._reform_times[nxt] - 1e-9)
+        if not due.any():
+            return
+        view = self.known(st)[:, self.leader, :, :2]  # gathered once for every due environment
         for b in np.flatnonzero(due):
             # The leader plans from what it knows: its own state now, the others delayed.
-            known = self.known(st)[b, self.leader, :, :2].astype(np.float64)
+            known = view[b].astype(np.float64)
             known[self.leader] = st.phys[:2, b, self.leader]
             sample = self.scenario.reference(t[b:b + 1])
             pf = sample.to_formation_frame(known[None])[0]
@@ -466,11 +469,8 @@ class Core:
         velocity (2), cos psi, sin psi, u, v, r; then the reference velocity (2). World frame."""
         st = self.state
         ref = self.scenario.reference(self.time(st))
-        spos, _, _ = ref.slots(st.delta)
-        x, y, psi, u, v, r = st.phys
-        c, s = np.cos(psi), np.sin(psi)
-        per = np.stack([x - spos[..., 0], y - spos[..., 1], u * c - v * s, u * s + v * c,
-                        c, s, u, v, r], -1)
+        k = self._kin if self._kin is not None else self._kinematics(st.phys, ref, st.delta)
+        per = np.stack([k["ex"], k["ey"], k["vx"], k["vy"], k["c"], k["s"], k["u"], k["v"], k["r"]], -1)
         out = np.concatenate([per.reshape(self.num_envs, -1), ref.velocity], -1).astype(np.float32)
         lim = self.config.obs_position_limit
         return np.clip(out, -lim, lim)
