@@ -234,11 +234,14 @@ class Core:
             out[old] = st.stale[old]
         return out.view(np.float32)
 
-    def _update_links(self, st: CoreState, envs: np.ndarray | None = None) -> None:
+    def _update_links(self, st: CoreState, envs: np.ndarray | None = None,
+                      dist: np.ndarray | None = None) -> None:
+        """Range-limited topology: links from the current distances (B, N, N), if given."""
         if self.config.topology != "range":
             return
-        x, y = st.phys[0], st.phys[1]
-        dist = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
+        if dist is None:
+            x, y = st.phys[0], st.phys[1]
+            dist = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
         link = comms.range_adjacency(self.static_adjacency, dist, self.config.comm_range)
         if envs is None:
             st.link = link
@@ -359,7 +362,7 @@ class Core:
 
     def _communicate(self, st: CoreState, dist: np.ndarray) -> None:
         cfg = self.config
-        self._update_links(st)
+        self._update_links(st, dist=dist)
         model = cfg.delay_model
         needs_draw = model == "uniform" or (model == "acoustic" and cfg.delay_jitter > 0) \
             or cfg.packet_loss > 0
