@@ -240,13 +240,14 @@ class Core:
         if self.config.topology != "range":
             return
         if dist is None:
-            x, y = st.phys[0], st.phys[1]
+            sel = slice(None) if envs is None else envs
+            x, y = st.phys[0][sel], st.phys[1][sel]
             dist = np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
         link = comms.range_adjacency(self.static_adjacency, dist, self.config.comm_range)
         if envs is None:
             st.link = link
         else:
-            st.link[envs] = link[envs]
+            st.link[envs] = link
 
     def check_actions(self, actions) -> np.ndarray:
         """Validate actions (B, N, 2): numeric, right shape, finite. Returns a float64 copy."""
