@@ -112,6 +112,9 @@ class Core:
         self._others = ObservationLayout.neighbour_index(n)
         # flat row offsets b * N + j of the neighbour blocks, for gathering from the ring
         self._bj = (np.arange(self.num_envs)[:, None, None] * n + self._others[None]).astype(np.int32)
+        # link weights of the neighbour blocks, when the topology does not change (not "range")
+        self._static_link_off = None if config.topology == "range" else \
+            _offdiag(self.static_adjacency[None])[0].astype(np.float32)
         self._gather_buf = np.empty((self.num_envs, n, n - 1, _MSG), np.complex64)  # scratch
         self._own_buf = np.empty((self.num_envs, n, 7), np.complex128)  # scratch
         self._nominal = self.task.nominal_slots()
@@ -432,7 +435,10 @@ class Core:
         nb = obs[..., lay.neighbour_start:lay.obstacle_start].reshape(b, n, n - 1, lay.neighbour_size)
         nb[..., lay.neighbour["age"].start] = (st.step[:, None, None] - held).astype(np.float32) \
             * np.float32(cfg.control_period)
-        nb[..., lay.neighbour["link"].start] = _offdiag(st.link)
+        if self._static_link_off is not None:
+            nb[..., lay.neighbour["link"].start] = self._static_link_off[None]
+        else:
+            nb[..., lay.neighbour["link"].start] = _offdiag(st.link)
         if lay.num_obstacles and not self.obstacles.shape[0]:
             obs[..., lay.obstacle_start:] = 0.0
         elif lay.num_obstacles:

@@ -45,6 +45,18 @@ def _mix(z: np.ndarray) -> np.ndarray:
     return z ^ (z >> _S31)
 
 
+def _mix_inplace(z: np.ndarray) -> None:
+    """``_mix`` without temporaries beyond one shifted copy (large arrays)."""
+    t = z >> _S30
+    z ^= t
+    z *= _M1
+    np.right_shift(z, _S27, out=t)
+    z ^= t
+    z *= _M2
+    np.right_shift(z, _S31, out=t)
+    z ^= t
+
+
 def hash_uniform(key: np.ndarray, counter: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
     """Uniform numbers in [0, 1) as a pure function of ``key`` and ``counter``.
 
@@ -74,9 +86,13 @@ def hash_uniform_pair(key: np.ndarray, counter: np.ndarray,
     base = _mix(key.astype(np.uint64) ^ (counter.astype(np.uint64) * _GOLDEN))
     with np.errstate(over="ignore"):
         idx = np.arange(1, n + 1, dtype=np.uint64) * _GOLDEN
-        z = _mix(base[:, None] + idx[None, :])
+        z = base[:, None] + idx[None, :]
+        _mix_inplace(z)
     scale = 1.0 / 4294967296.0
-    hi = (z >> _S32).astype(np.float64) * scale
-    lo = (z & _LOW32).astype(np.float64) * scale
+    hi = (z >> _S32).astype(np.float64)
+    hi *= scale
+    z &= _LOW32
+    lo = z.astype(np.float64)
+    lo *= scale
     out_shape = (-1,) + tuple(shape)
     return hi.reshape(out_shape), lo.reshape(out_shape)
