@@ -70,9 +70,10 @@ the next second, so the on-policy advantage estimates carry almost no signal. SA
 in its first 0.56 M timesteps (~200 s; SAC runs ~2,700 timesteps/s here against ~25,000 for
 PPO). The shipped models (``models/*/README.md``) are therefore SAC with ``accel_max=0.08``
 and a 1 M-transition buffer (the default 100 k holds only ~1.5 episodes of 8 x 9 slots),
-trained 1200 s each (``--time-limit``): keep-v0 3.4 M timesteps, 0.47 m against the consensus
-controller's 0.12 m (20 seeds; 3.9x, still improving); reform-v0 3.3 M timesteps, 6.8 m against
-8.6 m (0.79x).
+trained with ``--time-limit``: reform-v0 1200 s, 3.3 M timesteps, 6.8 m against the consensus
+controller's 8.6 m (20 seeds; 0.79x); keep-v0 1200 s (3.4 M timesteps, 0.47 m against 0.12 m,
+3.9x, still improving), then continued with ``--resume`` for 1300 s (7.4 M timesteps in all):
+0.174 m against 0.121 m (1.44x).
 """
 
 from __future__ import annotations
@@ -268,7 +269,8 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
           normalize: bool = True, tensorboard: bool = False, checkpoint_every: int = 0,
           progress_bar: bool = True, hyperparams: dict[str, Any] | None = None,
           command: str | None = None, print_metrics: bool = False,
-          time_limit: float | None = None) -> Path:
+          time_limit: float | None = None, resume: str | Path | None = None,
+          save_replay_buffer: bool = False) -> Path:
     """Train ``algo`` on ``scenario`` and save everything into ``out``; returns ``out``.
 
     Args:
@@ -280,6 +282,21 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             :func:`_episode_metrics_callback`).
         time_limit: stop training (and save as usual) after this many seconds of ``learn``;
             ``train_info.json`` records the timesteps actually done and ``stopped_by_time_limit``.
+        resume: continue the run saved in this directory (its ``model.zip``, ``vecnormalize.pkl``
+            and, if present, ``replay_buffer.pkl``) with its ``config.json``, algorithm,
+            hyper-parameters and number of environments; ``scenario``, ``algo``,
+            ``num_envs``, ``normalize`` and ``hyperparams`` are then ignored and ``overrides``
+            must be empty or agree with the saved ones. ``timesteps`` are *additional*
+            timesteps (``learn(..., reset_num_timesteps=False)``); ``seed`` reseeds the
+            environments (environment b starts from ``seed + b``) and the model's RNGs.
+            ``out`` must be a new directory (not ``resume``). ``train_info.json`` adds
+            ``parent`` (the parent's directory and train_info), ``timesteps_this_run``,
+            ``total_timesteps`` and ``total_wall_time_s`` (summed over the whole chain). Without a
+            saved replay buffer SAC restarts from an empty buffer (``replay_buffer_loaded``
+            false) and, as ``num_timesteps`` already exceeds ``learning_starts``, keeps
+            updating from the first step.
+        save_replay_buffer: also save the off-policy replay buffer as ``replay_buffer.pkl``
+            (large: about 1 GB for 1 M transitions of keep-v0), so a later ``resume`` can load it.
     """
     import torch
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -288,16 +305,60 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         raise ValueError(f"algo={algo!r}: expected one of {ALGOS}")
     if tensorboard and importlib.util.find_spec("tensorboard") is None:
         raise ImportError("--tensorboard needs the tensorboard package: pip install tensorboard")
-    overrides = {"action_mode": "accel", **(overrides or {})}
-    config = make_config(scenario, **overrides)
-    hp = {**DEFAULTS[algo], **(hyperparams or {})}
+    parent_info: dict[str, Any] | None = None
+    replay_loaded = False
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(json.dumps(
-        {"scenario": scenario, "overrides": _jsonable(overrides), "config": config_to_dict(config)},
-        indent=2) + "\n")
-    venv = make_training_env(config, num_envs, normalize, norm_reward=(algo == "ppo"), gamma=hp["gamma"])
-    model = _make_model(algo, venv, seed, hp, str(out / "tb") if tensorboard else None)
+    if resume is not None:
+        parent = Path(resume)
+        if out.resolve() == parent.resolve():
+            raise ValueError("--resume: write into a new --out directory, not the parent run")
+        parent_info = json.loads((parent / "train_info.json").read_text())
+        saved = json.loads((parent / "config.json").read_text())
+        scenario, algo = saved["scenario"], parent_info["algo"]
+        num_envs, normalize = int(parent_info["num_envs"]), bool(parent_info["normalize"])
+        hp = dict(parent_info["hyperparams"])
+        config = config_from_dict(saved["config"])
+        if overrides:
+            extra = {k: v for k, v in _jsonable(overrides).items()
+                     if _jsonable(getattr(config, k, None)) != v}
+            if extra:
+                raise ValueError(f"--resume: overrides {extra} differ from {parent}/config.json")
+        overrides = {k: _tuples(v) for k, v in saved["overrides"].items()}
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text((parent / "config.json").read_text())
+    else:
+        overrides = {"action_mode": "accel", **(overrides or {})}
+        config = make_config(scenario, **overrides)
+        hp = {**DEFAULTS[algo], **(hyperparams or {})}
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "config.json").write_text(json.dumps(
+            {"scenario": scenario, "overrides": _jsonable(overrides), "config": config_to_dict(config)},
+            indent=2) + "\n")
+    if algo not in ALGOS:
+        raise ValueError(f"algo={algo!r}: expected one of {ALGOS}")
+    if resume is not None:
+        from stable_baselines3 import PPO, SAC
+        from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+        from uuv_env.vector import UUVVecEnv
+
+        parent = Path(resume)
+        venv = VecMonitor(UUVVecEnv(config=config, num_envs=num_envs))
+        if normalize:
+            venv = VecNormalize.load(str(parent / "vecnormalize.pkl"), venv)
+            venv.training = True  # keep updating the statistics, as in the parent run
+        model = {"ppo": PPO, "sac": SAC}[algo].load(
+            parent / "model.zip", env=venv, device="cpu",
+            tensorboard_log=str(out / "tb") if tensorboard else None)
+        model.set_random_seed(seed)  # reseeds the env: environment b starts from seed + b
+        model._last_obs = None  # the saved last observation belongs to the parent's env: reset
+        if algo == "sac" and (parent / "replay_buffer.pkl").exists():
+            model.load_replay_buffer(parent / "replay_buffer.pkl")
+            replay_loaded = True
+    else:
+        venv = make_training_env(config, num_envs, normalize, norm_reward=(algo == "ppo"), gamma=hp["gamma"])
+        model = _make_model(algo, venv, seed, hp, str(out / "tb") if tensorboard else None)
+    timesteps_before = int(model.num_timesteps)
     every = checkpoint_every or max(timesteps // 5, 1)
     metrics = _episode_metrics_callback(echo=print_metrics)
     callbacks = CallbackList([
@@ -314,21 +375,35 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     t0 = time.perf_counter()
     model.learn(total_timesteps=timesteps, callback=callbacks, progress_bar=progress_bar,
-                tb_log_name=algo)
+                tb_log_name=algo, reset_num_timesteps=resume is None)
     wall = time.perf_counter() - t0
     model.save(out / "model.zip")
     if normalize:
         venv.save(str(out / "vecnormalize.pkl"))
+    if save_replay_buffer and algo == "sac":
+        model.save_replay_buffer(out / "replay_buffer.pkl")
+    done_now = int(model.num_timesteps) - timesteps_before
     info = {
         "command": command or shlex.join([Path(sys.executable).name, "-m", "baselines.train", *sys.argv[1:]]),
         "scenario": scenario, "algo": algo, "seed": seed, "timesteps_requested": timesteps,
         "timesteps": int(model.num_timesteps), "num_envs": num_envs, "num_slots": venv.num_envs,
         "normalize": normalize, "wall_time_s": round(wall, 2),
-        "timesteps_per_s": round(model.num_timesteps / wall, 1) if wall > 0 else None,
+        "timesteps_per_s": round(done_now / wall, 1) if wall > 0 else None,
         "hyperparams": hp, "overrides": _jsonable(overrides), "started_utc": started,
         "torch_threads": torch.get_num_threads(), "versions": _versions(),
         "time_limit_s": time_limit,
-        "stopped_by_time_limit": bool(time_limit) and int(model.num_timesteps) < timesteps,
+        "stopped_by_time_limit": bool(time_limit) and done_now < timesteps,
+        "timesteps_this_run": done_now,
+        "total_timesteps": int(model.num_timesteps),
+        "total_wall_time_s": round(wall + (parent_info.get("total_wall_time_s", parent_info["wall_time_s"])
+                                           if parent_info else 0.0), 2),
+        "parent": None if parent_info is None else {
+            "dir": str(resume), "command": parent_info["command"], "seed": parent_info["seed"],
+            "timesteps": parent_info.get("total_timesteps", parent_info["timesteps"]),
+            "wall_time_s": parent_info["wall_time_s"], "started_utc": parent_info["started_utc"],
+            "parent": parent_info.get("parent")},
+        "replay_buffer_loaded": replay_loaded if resume is not None else None,
+        "replay_buffer_saved": bool(save_replay_buffer and algo == "sac"),
         "episode_metrics": metrics.history[-5:],
         "episode_metrics_history": metrics.history,
     }
@@ -394,6 +469,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--time-limit", type=float, default=None, metavar="SECONDS",
                    help="stop training after this wall time (the model is saved as usual)")
     p.add_argument("--threads", type=int, default=0, help="torch threads (0: torch default)")
+    p.add_argument("--resume", default=None, metavar="DIR",
+                   help="continue the run in DIR (model, normalisation, config, hyper-parameters; "
+                        "SAC: DIR/replay_buffer.pkl if present, else an empty buffer) into --out; "
+                        "--timesteps are then additional timesteps")
+    p.add_argument("--save-replay-buffer", action="store_true",
+                   help="SAC: also save OUT/replay_buffer.pkl (for a later --resume)")
     for name in ("n_steps", "batch_size", "n_epochs", "gradient_steps", "buffer_size", "learning_starts"):
         p.add_argument("--" + name.replace("_", "-"), type=int, default=None)
     for name in ("learning_rate", "gamma", "gae_lambda", "clip_range", "ent_coef", "log_std_init"):
@@ -426,7 +507,8 @@ def main(argv: list[str] | None = None) -> Path:
                 normalize=not args.no_normalize, tensorboard=args.tensorboard,
                 checkpoint_every=args.checkpoint_every, progress_bar=not args.no_progress_bar,
                 hyperparams=hp, command=command, print_metrics=args.print_metrics,
-                time_limit=args.time_limit)
+                time_limit=args.time_limit, resume=args.resume,
+                save_replay_buffer=args.save_replay_buffer)
     info = json.loads((out / "train_info.json").read_text())
     last = info["episode_metrics"][-1] if info["episode_metrics"] else {}
     err = last.get("formation_error_mean", math.nan)

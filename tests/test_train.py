@@ -69,3 +69,30 @@ def test_train_sac_without_normalisation(tmp_path):
     model, config, stats = load_trained(out / "model.zip")
     assert stats is None and config.action_mode == "thrust"
     assert type(model).__name__ == "SAC"
+
+
+def test_resume_continues_the_parent_run(tmp_path):
+    """Catches a broken --resume: the model, normalisation statistics and replay buffer not
+    carried over, the timestep counter restarting, the config changing, or train_info.json
+    missing the parent run and the totals over both runs."""
+    parent, child = tmp_path / "parent", tmp_path / "child"
+    common = ["--algo", "sac", "--timesteps", "300", "--learning-starts", "100", "--buffer-size", "2000",
+              "--gradient-steps", "1", "--no-progress-bar", "--set", "max_cycles=20", "--set",
+              "accel_max=0.08", "--num-envs", "1", "--net-arch", "16", "--threads", "1"]
+    main([*common, "--out", str(parent), "--save-replay-buffer"])
+    assert (parent / "replay_buffer.pkl").is_file()
+    first = json.loads((parent / "train_info.json").read_text())
+    main(["--algo", "sac", "--timesteps", "200", "--out", str(child), "--resume", str(parent),
+          "--seed", "5", "--no-progress-bar", "--threads", "1"])
+    info = json.loads((child / "train_info.json").read_text())
+    assert info["parent"]["dir"] == str(parent) and info["parent"]["timesteps"] == first["timesteps"]
+    assert info["timesteps_this_run"] >= 200 and info["replay_buffer_loaded"]
+    assert info["total_timesteps"] == info["timesteps"] == first["timesteps"] + info["timesteps_this_run"]
+    assert info["total_wall_time_s"] == pytest.approx(first["wall_time_s"] + info["wall_time_s"], abs=0.02)
+    assert info["hyperparams"]["buffer_size"] == 2000 and info["seed"] == 5
+    assert (child / "config.json").read_text() == (parent / "config.json").read_text()
+    model, config, stats = load_trained(child)
+    assert config.accel_max == 0.08 and config.max_cycles == 20 and stats is not None
+    assert model.num_timesteps == info["total_timesteps"]
+    with pytest.raises(ValueError, match="new --out"):
+        main(["--algo", "sac", "--timesteps", "10", "--out", str(parent), "--resume", str(parent)])
