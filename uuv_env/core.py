@@ -27,7 +27,7 @@ from . import comms
 from .config import EnvConfig
 from .dynamics import hand_point_thrust, rk4
 from .metrics import Metrics, new_metrics, update_metrics
-from .observations import ObservationLayout
+from .observations import ObservationLayout, obstacle_block, offdiag as _offdiag
 from .planning import make_planner
 from .rng import spawn_streams, stream_key
 from .scenarios import Scenario, get_scenario
@@ -442,7 +442,7 @@ class Core:
         if lay.num_obstacles and not self.obstacles.shape[0]:
             obs[..., lay.obstacle_start:] = 0.0
         elif lay.num_obstacles:
-            blk = self._obstacle_block(kin["x"], kin["y"])
+            blk = obstacle_block(kin["x"], kin["y"], self.obstacles, lay)
             if body:
                 ox, oy = blk[..., 0].copy(), blk[..., 1]
                 cc, ss = c[..., None], s[..., None]
@@ -454,24 +454,6 @@ class Core:
             np.fmin(obs, self.obs_high, out=obs)
             np.fmax(obs, self.obs_low, out=obs)
         return obs
-
-    def _obstacle_block(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
-        k = self.layout.num_obstacles
-        b, n = x.shape
-        block = np.zeros((b, n, k, self.layout.obstacle_size))
-        ob = self.obstacles
-        if ob.shape[0] == 0:
-            return block
-        dx = ob[None, None, :, 0] - x[..., None]
-        dy = ob[None, None, :, 1] - y[..., None]
-        surface = np.hypot(dx, dy) - ob[None, None, :, 2]
-        order = np.argsort(surface, axis=-1, kind="stable")[..., :k]
-        m = order.shape[-1]
-        block[..., :m, 0] = np.take_along_axis(dx, order, -1)
-        block[..., :m, 1] = np.take_along_axis(dy, order, -1)
-        block[..., :m, 2] = ob[order, 2]
-        block[..., :m, 3] = 1.0
-        return block
 
     # ------------------------------------------------------------------ global state
     def global_state(self) -> np.ndarray:
@@ -493,10 +475,3 @@ class Core:
             return ref.slots(self.state.delta)[0]
         return np.stack([kin["x"] - kin["ex"], kin["y"] - kin["ey"]], -1)
 
-
-def _offdiag(a: np.ndarray) -> np.ndarray:
-    """(B, N, N, ...) -> (B, N, N-1, ...): drop j == i, keeping the others in index order."""
-    b, n = a.shape[0], a.shape[1]
-    rest = a.shape[3:]
-    flat = a.reshape((b, n * n) + rest)[:, 1:]
-    return flat.reshape((b, n - 1, n + 1) + rest)[:, :, :n].reshape((b, n, n - 1) + rest)

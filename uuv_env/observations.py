@@ -40,7 +40,8 @@ from functools import cached_property
 
 import numpy as np
 
-__all__ = ["ObservationLayout", "OWN_FIELDS", "NEIGHBOUR_FIELDS", "OBSTACLE_FIELDS"]
+__all__ = ["ObservationLayout", "OWN_FIELDS", "NEIGHBOUR_FIELDS", "OBSTACLE_FIELDS", "obstacle_block",
+           "offdiag"]
 
 OWN_FIELDS = (("heading", 2), ("slot_error", 2), ("slot_error_rate", 2), ("slot_velocity", 2),
               ("slot_acceleration", 2), ("body_velocity", 3), ("pinned", 1))
@@ -155,3 +156,33 @@ def _slices(fields, base: int) -> dict[str, slice]:
         out[name] = slice(i, i + width)
         i += width
     return out
+
+
+def offdiag(a: np.ndarray) -> np.ndarray:
+    """(B, N, N, ...) -> (B, N, N-1, ...): drop j == i, keeping the others in index order."""
+    b, n = a.shape[0], a.shape[1]
+    rest = a.shape[3:]
+    flat = a.reshape((b, n * n) + rest)[:, 1:]
+    return flat.reshape((b, n - 1, n + 1) + rest)[:, :, :n].reshape((b, n, n - 1) + rest)
+
+
+def obstacle_block(x: np.ndarray, y: np.ndarray, obstacles: np.ndarray,
+                   layout: ObservationLayout) -> np.ndarray:
+    """Obstacle blocks (B, N, K, 4), world frame: the K nearest by distance to the surface
+    (relative centre, radius, present = 1), zero-padded when there are fewer than K."""
+    k = layout.num_obstacles
+    b, n = x.shape
+    block = np.zeros((b, n, k, layout.obstacle_size))
+    ob = obstacles
+    if ob.shape[0] == 0:
+        return block
+    dx = ob[None, None, :, 0] - x[..., None]
+    dy = ob[None, None, :, 1] - y[..., None]
+    surface = np.hypot(dx, dy) - ob[None, None, :, 2]
+    order = np.argsort(surface, axis=-1, kind="stable")[..., :k]
+    m = order.shape[-1]
+    block[..., :m, 0] = np.take_along_axis(dx, order, -1)
+    block[..., :m, 1] = np.take_along_axis(dy, order, -1)
+    block[..., :m, 2] = ob[order, 2]
+    block[..., :m, 3] = 1.0
+    return block
