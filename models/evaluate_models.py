@@ -8,8 +8,8 @@ the learned policy (deterministic, VecNormalize observation statistics) and the 
 controller with avoidance (``baselines.avoidance.scripted_policy``) run on the same seeds
 through ``baselines.policies.run_batched``: ``consensus`` on the scenario's own default config
 (the comparator; the same physics, delay and episodes), ``consensus_same_config`` on the model's
-config (its action parametrisation, e.g. ``accel_max``), for reference. Prints the episode-mean and final formation error
-(mean and 95 % CI over seeds), collisions and minimum separation.
+config (its action parametrisation, e.g. ``accel_max``), for reference. Prints the episode-mean
+and final formation error (mean and 95 % CI over seeds), collisions and minimum separation.
 """
 
 from __future__ import annotations
@@ -94,7 +94,8 @@ def main(argv=None) -> None:
               f"{r['max_cycles']} steps, delay {r['delay']} {r['delay_time']} s)")
         for name in ("learned", "consensus", "consensus_same_config"):
             v = r[name]
-            print(f"  {name:21s} error mean {v['formation_error_mean'][0]:.3f} +- {v['formation_error_mean'][1]:.3f}"
+            print(f"  {name:21s} error mean {v['formation_error_mean'][0]:.3f}"
+                  f" +- {v['formation_error_mean'][1]:.3f}"
                   f"  final {v['formation_error_final'][0]:.3f} +- {v['formation_error_final'][1]:.3f}"
                   f"  collisions {v['collisions'][0]:.2f}  min sep {v['min_separation'][0]:.2f}"
                   f"  terminated {v['terminated']}")
