@@ -19,61 +19,8 @@ from seed ``S + b``. The output directory holds::
 
 :func:`load_trained` rebuilds exactly the trained environment config from ``config.json``.
 
-Action mode. ``--action-mode`` defaults to ``accel`` (hand-point acceleration through the
-env's exact feedback linearisation) rather than the env's ``thrust`` default, because it learned
-faster in a quick experiment: PPO on keep-v0 with ``max_cycles=300``, 8 envs x 9 vehicles,
-VecNormalize, [64, 64], n_steps 128, seed 0, about 150 s each (2 shared cores); the metric is
-the episode-mean formation error of the finished episodes (m). For reference: the zero action
-gives 15.0 (thrust) / 2.2 (accel), random actions 12.2 / 10.1, the tuned consensus controller
-0.30 in both modes.
-
-=====================  =========  ======  ======  ======  ======
-run                    mode       0.5 M   1.0 M   1.3 M   end
-=====================  =========  ======  ======  ======  ======
-log_std_init 0         thrust     12.1    4.2     2.9     1.8 (1.7 M)
-log_std_init 0         accel       6.9    3.0     2.3     1.8 (1.6 M)
-log_std_init -1        thrust     11.3    7.2     6.3     2.1 (2.9 M)
-log_std_init -1        accel       5.1    3.2     2.0     2.1 (2.7 M)
-=====================  =========  ======  ======  ======  ======
-
-Accel mode gets to a few metres in about half the samples (the policy does not have to
-discover the thrust/torque coupling of the underactuated hull); both then plateau near 2 m
-within these budgets, far from the consensus controller: longer training is needed. The
-smaller initial exploration noise did not help, so SB3's default (``log_std_init=0``) is kept.
-
-Full-length episodes and the action scale (second round of experiments, keep-v0 at its full
-900 steps, 8 envs x 9 vehicles, seed 0, 2 M timesteps each, ~70-90 s each; deterministic
-episode-mean formation error over 8 evaluation seeds, m). The default vehicle has little yaw
-authority and is directionally unstable: a saturated PD law on the observed slot error
-(``a = clip(-0.05 e - 0.3 e', (0.15, 0.06))`` + slot acceleration) holds 0.20 m, the same law
-with a lateral limit of 0.12 m/s^2 already drifts to 1.4 m and unsaturated to 1.7-22 m. With
-``accel_max=1`` almost the whole action box is destabilising, and so is any exploration
-noise. ``--set accel_max=0.08`` (the action box is +-0.08 m/s^2 of hand-point acceleration)
-makes every action safe: then even bang-bang PD holds 0.6 m and zero / random actions 10 m.
-
-======================================================  =========
-PPO run (full 900-step episodes unless noted)           error (m)
-======================================================  =========
-accel_max 1.0, log_std_init 0                            20.2
-accel_max 1.0, log_std_init -2                           31.9
-accel_max 0.3, log_std_init 0 / -1 / -2                  17.7 / 14.3 / 22.5
-accel_max 0.08, log_std_init 0 / -1                      35.7 / 11.1
-accel_max 0.08, log_std -1, gamma 0.995, lambda 0.98     10.9
-same, trained on max_cycles=300                          11.9 (1.7 on its 300-step episodes)
-======================================================  =========
-
-PPO does not learn the tracking law here: a least-squares fit of its actions on the own slot
-error and error rate has R^2 < 0.1 and gains ~0.02-0.1 of the wrong sign in places, against
--0.6 and -3.8 (normalised) for the PD law above. Each action moves the error by ~1e-3 m in
-the next second, so the on-policy advantage estimates carry almost no signal. SAC (its
-``DEFAULTS``, on max_cycles=300, accel_max 0.08) did learn: episode-mean error 2.6 -> 1.06 m
-in its first 0.56 M timesteps (~200 s; SAC runs ~2,700 timesteps/s here against ~25,000 for
-PPO). The shipped models (``models/*/README.md``) are therefore SAC with ``accel_max=0.08``
-and a 1 M-transition buffer (the default 100 k holds only ~1.5 episodes of 8 x 9 slots),
-trained with ``--time-limit``: reform-v0 1200 s, 3.3 M timesteps, 6.8 m against the consensus
-controller's 8.6 m (20 seeds; 0.79x); keep-v0 1200 s (3.4 M timesteps, 0.47 m against 0.12 m,
-3.9x, still improving), then continued with ``--resume`` for 1300 s (7.4 M timesteps in all):
-0.174 m against 0.121 m (1.44x).
+Why the defaults are what they are (action mode, ``accel_max=0.08`` for the shipped models,
+SAC rather than PPO, buffer size) and every experiment behind them: ``baselines/TRAINING_NOTES.md``.
 """
 
 from __future__ import annotations
