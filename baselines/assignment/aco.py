@@ -67,8 +67,7 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
     while not track.done:
         perms = construct(tw, m, rng, None)
         lengths = ant_costs(c, perms)
-        k = track.best_of(perms, lengths)
-        track.record(perms[k], lengths[k])
+        track.step(perms, lengths)
         # eq. 16-17: evaporate everywhere, each ant deposits Q / L_k on its n pairs
         deposits = np.repeat(q / np.maximum(lengths, floor), n)
         delta = np.bincount((rows[None, :] * n + perms).ravel(), weights=deposits,

@@ -92,8 +92,7 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, ants: int = 10, alpha: 
     while not track.done:
         perms = construct(tw, m, rng, local)
         lengths = ant_costs(c, perms)
-        k = track.best_of(perms, lengths)
-        track.record(perms[k], lengths[k])
+        track.step(perms, lengths)
         best_cost, best_perm = track.best_cost, track.best_perm
         # global update, eq. 19, on the best-so-far assignment:
         # tau <- (1 - rho) tau + Q / L_best, i.e. dev <- (1 - rho) dev - rho tau0 (+ Q / L_best)

@@ -143,6 +143,11 @@ class BestSoFar:
         self.it += 1
         return improved
 
+    def step(self, perms: np.ndarray, lengths: np.ndarray) -> tuple[int, bool]:
+        """One iteration: :meth:`best_of` then :meth:`record`; returns (index, improved)."""
+        k = self.best_of(perms, lengths)
+        return k, self.record(perms[k], lengths[k])
+
     @property
     def done(self) -> bool:
         """The iteration budget is spent or the patience ran out."""

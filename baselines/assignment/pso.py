@@ -89,12 +89,12 @@ def solve(cost: np.ndarray, rng: np.random.Generator, *, particles: int = 20,
             x += v
         perms = np.argsort(x, axis=1)
         lengths = ant_costs(c, perms)
-        k = track.best_of(perms, lengths)
+        k, improved = track.step(perms, lengths)
         if mode == "iteration":
             x[k, perms[k]] = np.sort(x[k])    # keys re-ranked so x[k] decodes to the 2-opted perm
         better = lengths < p_cost
         p_cost[better] = lengths[better]
         p_best[better] = x[better]
-        if track.record(perms[k], lengths[k]):
+        if improved:
             g_best = x[k].copy()
     return track.result("pso")
