@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["STREAMS", "spawn_streams", "stream_key", "hash_uniform", "hash_uniform_pair"]
+__all__ = ["STREAMS", "spawn_streams", "stream_key", "hash_uniform_pair"]
 
 #: Named streams spawned from the reset seed, in a fixed order.
 STREAMS = ("init", "comms", "currents", "planner")
@@ -23,7 +23,7 @@ STREAMS = ("init", "comms", "currents", "planner")
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
-_S30, _S27, _S31, _S11 = np.uint64(30), np.uint64(27), np.uint64(31), np.uint64(11)
+_S30, _S27, _S31 = np.uint64(30), np.uint64(27), np.uint64(31)
 _S32 = np.uint64(32)
 _LOW32 = np.uint64(0xFFFFFFFF)
 
@@ -57,8 +57,10 @@ def _mix_inplace(z: np.ndarray) -> None:
     z ^= t
 
 
-def hash_uniform(key: np.ndarray, counter: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-    """Uniform numbers in [0, 1) as a pure function of ``key`` and ``counter``.
+def hash_uniform_pair(key: np.ndarray, counter: np.ndarray,
+                      shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+    """Two independent uniform arrays in [0, 1) (32-bit resolution), a pure function of ``key``
+    and ``counter``: one 64-bit SplitMix64 hash per element, split into its two halves.
 
     Args:
         key: uint64 array of shape (B,) (one key per environment).
@@ -66,21 +68,7 @@ def hash_uniform(key: np.ndarray, counter: np.ndarray, shape: tuple[int, ...]) -
         shape: trailing shape of the draw per environment, e.g. (N, N).
 
     Returns:
-        float64 array of shape (B, *shape).
-    """
-    n = int(np.prod(shape)) if shape else 1
-    base = _mix(key.astype(np.uint64) ^ (counter.astype(np.uint64) * _GOLDEN))
-    with np.errstate(over="ignore"):
-        idx = np.arange(1, n + 1, dtype=np.uint64) * _GOLDEN
-        z = _mix(base[:, None] + idx[None, :])
-    return ((z >> _S11).astype(np.float64) * (1.0 / 9007199254740992.0)).reshape((-1,) + tuple(shape))
-
-
-def hash_uniform_pair(key: np.ndarray, counter: np.ndarray,
-                      shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-    """Two independent uniform arrays in [0, 1) (32-bit resolution) from one 64-bit hash each.
-
-    Same arguments as :func:`hash_uniform`; half the hashing work for two draws per element.
+        Two float64 arrays of shape (B, *shape).
     """
     n = int(np.prod(shape)) if shape else 1
     base = _mix(key.astype(np.uint64) ^ (counter.astype(np.uint64) * _GOLDEN))
