@@ -81,7 +81,7 @@ def table_rows(cells: Sequence[Any]) -> list[dict[str, Any]]:
                                    max_delay_s=round(c.comm.max_delay_s, 4),
                                    realised_delay_s=round(c.realised_delay_s, 4),
                                    packet_loss=c.comm.loss, episodes=len(c.episodes["formed"]),
-                                   terminated=c.terminated)
+                                   terminated=c.terminated, learning_budget=getattr(c, "budget", ""))
         for key in METRICS:
             m, h, n = summarize(c.episodes[key])
             row.update({f"{key}_mean": m, f"{key}_ci95": h, f"{key}_n": n})
@@ -99,12 +99,16 @@ def _cell(row: dict[str, Any], key: str) -> str:
 
 
 def to_markdown(rows: Sequence[dict[str, Any]], metrics: Sequence[str] = tuple(METRICS)) -> str:
-    """A markdown table: mean ± 95 % CI (k/n = episodes with a finite value when not all)."""
+    """A markdown table: mean ± 95 % CI (k/n = episodes with a finite value when not all), and
+    a last column with each learned policy's training budget when any row has one."""
+    budget = any(r.get("learning_budget") for r in rows)
     head = ["scenario", "comm", "policy"] + [METRICS[k] for k in metrics]
+    head += ["learning budget"] if budget else []
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in rows:
+        extra = [r.get("learning_budget") or "-"] if budget else []
         lines.append("| " + " | ".join([r["scenario"], r["comm"], f"`{r['policy']}`"]
-                                       + [_cell(r, k) for k in metrics]) + " |")
+                                       + [_cell(r, k) for k in metrics] + extra) + " |")
     return "\n".join(lines)
 
 

@@ -76,11 +76,12 @@ from uuv_env.scenarios import get_scenario
 from .consensus import constant_delay_for
 from .eval_plots import METRICS, planner_report, report, table_rows, write_outputs
 from .policies import BatchPolicy, RandomPolicy, run_batched
-from .sb3_policy import SB3Policy, error_row, find_models, load_model, sb3_label
+from .sb3_policy import SB3Policy, error_row, find_models, learning_budget, load_model, sb3_label
 from .threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "SB3Policy",
-           "consensus_margin", "comm_settings", "resolve_policies", "find_models", "run_cell",
+           "consensus_margin", "comm_settings", "resolve_policies", "with_learned_planners", "find_models",
+           "run_cell",
            "evaluate", "main"]
 
 #: config fields a cell sets on every policy (also on an SB3 model's saved config)
@@ -131,6 +132,7 @@ class CellResult:
     obstacles: np.ndarray | None = None
     wall_s: float = 0.0
     terminated: int = 0
+    budget: str = ""  # a learned policy's training budget (``learning_budget``)
 
 
 @dataclass
@@ -333,7 +335,8 @@ def run_cell(spec: PolicySpec, scenario: str, comm: CommSetting, seeds: Sequence
                       episodes, run.time, run.formation_error, traj,
                       group=core.state.group[0].copy(), slots=core.slots_world()[0].copy(),
                       obstacles=core.obstacles.copy(), wall_s=run.wall_time,
-                      terminated=int(run.terminated.sum()))
+                      terminated=int(run.terminated.sum()),
+                      budget=learning_budget(spec.path) if spec.kind == "sb3" else "")
 
 
 # ------------------------------------------------------------------ the grid
@@ -351,15 +354,39 @@ def _plans(scenario: str) -> bool:
     return bool(sc.plan_at_reset or sc.reform_times)
 
 
+def with_learned_planners(specs: Sequence[PolicySpec], planners: Sequence[str]) -> list[PolicySpec]:
+    """Every learned (SB3) spec once per planner of ``planners`` (labelled ``"<label> [P]"``;
+    the planner assigns the slots the learned agent is then scored against, as for
+    ``consensus:P``); other specs unchanged. No planners: ``specs`` as given."""
+    if not planners:
+        return list(specs)
+    out: list[PolicySpec] = []
+    for spec in specs:
+        if spec.kind != "sb3":
+            out.append(spec)
+            continue
+        for planner in planners:
+            if planner not in ALL_PLANNERS:
+                raise ValueError(f"learned_planners: {planner!r} is not a planner; expected one of "
+                                 f"{', '.join(ALL_PLANNERS)}")
+            out.append(PolicySpec(f"{spec.label} [{planner}]", "sb3", planner=planner, path=spec.path,
+                                  scenario=spec.scenario))
+    return out
+
+
 def _applies(spec: PolicySpec, scenario: str, specs: Sequence[PolicySpec], notes: list[str]) -> bool:
     """Whether ``spec`` runs in ``scenario``: SB3 runs only where trained; a planner variant
     is skipped (with a note) where the scenario never plans and the same controller without a
-    planner override is in the grid (it would repeat that row exactly)."""
-    if spec.kind == "sb3":
-        return spec.scenario in (None, scenario)
+    planner override, or with an earlier planner of the list, is in the grid (it would repeat
+    that row exactly)."""
+    if spec.kind == "sb3" and spec.scenario not in (None, scenario):
+        return False
+    same = [o for o in specs if o.kind == spec.kind and o.path == spec.path]
     if spec.planner and not _plans(scenario) \
-            and any(o.kind == spec.kind and not o.planner for o in specs):
-        note = f"{scenario} never plans: {spec.label} = {spec.kind}, not repeated"
+            and (any(not o.planner for o in same) or same[0] is not spec):
+        kept = next((o for o in same if not o.planner), same[0])
+        same_as = kept.label if kept.kind == "sb3" else kept.kind
+        note = f"{scenario} never plans: {spec.label} = {same_as}, not repeated"
         if note not in notes:
             notes.append(note)
         return False
@@ -372,17 +399,20 @@ def evaluate(scenarios: Sequence[str] = ("keep-v0", "reform-v0"),
              delays: Sequence[str] = DEFAULT_DELAYS, losses: Sequence[float] = (0.0,),
              overrides: dict[str, Any] | None = None, out: Path | None = Path("out/eval"),
              plots: bool = True, progress: bool = True, reset_planner: str | None = None,
-             models_dir: Path = Path("models"), trust_pickle: bool = False) -> EvalResult:
+             models_dir: Path = Path("models"), trust_pickle: bool = False,
+             learned_planners: Sequence[str] = ()) -> EvalResult:
     """Run the grid, write ``results.csv``, ``results.md``, ``episodes.json`` and plots to
     ``out`` (None: write nothing) and return the cells, table rows and notes.
 
     An SB3 model that fails to load or run becomes a row with ``error`` set (its metrics NaN,
     ``episodes`` 0) and a note; the other rows still complete. ``trust_pickle``: allow legacy
-    (pickle-based) SB3 files, which can run arbitrary code when loaded."""
+    (pickle-based) SB3 files, which can run arbitrary code when loaded. ``learned_planners``:
+    run every learned model once per planner (:func:`with_learned_planners`)."""
     t0 = time.perf_counter()
     seeds = [int(s) for s in seeds]
     overrides = dict(overrides or {})
     specs, notes = resolve_policies(policies, scenarios, models_dir)
+    specs = with_learned_planners(specs, learned_planners)
     grid = [(sc, comm, spec) for sc in scenarios for comm in comm_settings(sc, delays, losses, overrides)
             for spec in specs if _applies(spec, sc, specs, notes)]
     cells, failed = [], []
@@ -415,6 +445,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="random | consensus | consensus:PLANNER | models | PATH (SB3 runs)")
     ap.add_argument("--planners", nargs="*", default=None,
                     help=f"planner mode: consensus with each planner ({' '.join(ALL_PLANNERS)})")
+    ap.add_argument("--learned-planners", nargs="+", default=[], metavar="PLANNER",
+                    help="run every learned model once per planner (its slots assigned by it), "
+                         "e.g. iaco exact fixed")
     ap.add_argument("--seeds", type=int, default=None, help="episodes per cell (default 20; planners 10)")
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED,
                     help=f"seeds first..first+S-1 (default {FIRST_SEED}: never a training reset seed)")
@@ -468,7 +501,7 @@ def main(argv: list[str] | None = None) -> EvalResult:
                    out, plots=not args.no_plots, progress=not args.no_progress,
                    models_dir=args.models_dir or _default_models_dir(),
                    reset_planner=args.reset_planner if planner_mode else None,
-                   trust_pickle=args.trust_pickle)
+                   trust_pickle=args.trust_pickle, learned_planners=args.learned_planners)
     if planner_mode:
         import shlex
         import sys

@@ -20,7 +20,7 @@ from uuv_env.config import EnvConfig
 
 from .policies import BatchPolicy
 
-__all__ = ["SB3Policy", "find_models", "load_model", "sb3_label", "error_row"]
+__all__ = ["SB3Policy", "find_models", "learning_budget", "load_model", "sb3_label", "error_row"]
 
 
 class SB3Policy(BatchPolicy):
@@ -125,6 +125,22 @@ def sb3_label(path: Path) -> tuple[str, str | None]:
     return f"{algo}:{shown}", saved.get("scenario", saved.get("config", {}).get("scenario"))
 
 
+def learning_budget(path: Path) -> str:
+    """The training budget of a model folder (or of the run holding a checkpoint or ``.zip``)
+    from its ``train_info.json``: algorithm, timesteps, wall time and torch threads, e.g.
+    ``"ppo 5.00 M steps, 12.0 min, 1 thread"``; ``""`` when the file is missing."""
+    own = path if path.is_dir() else path.parent
+    run = own.parent.parent if own.parent.name == "checkpoints" else own
+    info = _read_json(own / "train_info.json") or _read_json(run / "train_info.json")
+    steps = info.get("total_timesteps", info.get("timesteps"))
+    wall = info.get("total_wall_time_s", info.get("wall_time_s"))
+    if steps is None or wall is None:
+        return ""
+    threads = info.get("torch_threads")
+    text = f"{info.get('algo', 'sb3')} {steps / 1e6:.2f} M steps, {wall / 60:.1f} min"
+    return text + (f", {threads} thread{'s' if threads != 1 else ''}" if threads else "")
+
+
 def error_row(scenario: str, comm: str, max_delay_s: float, loss: float, policy: str,
               error: BaseException) -> dict[str, Any]:
     """An evaluation table row for a policy that failed: identifiers, NaN metrics (n = 0) and
@@ -133,7 +149,7 @@ def error_row(scenario: str, comm: str, max_delay_s: float, loss: float, policy:
 
     row: dict[str, Any] = dict(scenario=scenario, comm=comm, policy=policy,
                                max_delay_s=round(max_delay_s, 4), realised_delay_s=math.nan,
-                               packet_loss=loss, episodes=0, terminated=0)
+                               packet_loss=loss, episodes=0, terminated=0, learning_budget="")
     for key in METRICS:
         row.update({f"{key}_mean": math.nan, f"{key}_ci95": math.nan, f"{key}_n": 0})
     row["error"] = f"{type(error).__name__}: {error}"

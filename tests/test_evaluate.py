@@ -5,13 +5,15 @@ from __future__ import annotations
 import csv
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from baselines.eval_plots import summarize
 from baselines.evaluate import (METRICS, CommSetting, PolicySpec, build_cell_policy, comm_settings,
-                                consensus_margin, evaluate, main, resolve_policies, run_cell)
+                                consensus_margin, evaluate, main, resolve_policies, run_cell,
+                                with_learned_planners)
 from uuv_env.env import make_config
 
 TINY = {"max_cycles": 40}
@@ -107,7 +109,7 @@ def test_policy_resolution_and_skips(tmp_path):
 
 
 def test_planner_mode_writes_json_and_markdown(tmp_path):
-    """Catches a broken issue-4 measurement: planner mode must run consensus with each planner
+    """Catches a broken planner measurement: planner mode must run consensus with each planner
     in the scenario and write JSON and markdown with the reform path and time per planner."""
     stem = tmp_path / "eval_planners"
     main(["--planners", "exact", "greedy", "--scenarios", "reform-v0", "--seeds", "2",
@@ -185,3 +187,25 @@ def test_consensus_is_the_scripted_baseline_everywhere():
     specs, _ = resolve_policies(["consensus", "scripted:iaco", "consensus-bare"], ["reform-v0"])
     assert [s.kind for s in specs] == ["consensus", "consensus", "consensus-bare"]
     assert specs[1].planner == "iaco"
+
+
+def test_learned_planners_run_each_model_per_planner_with_its_budget():
+    """Catches a learned row that ignores the planner it is labelled with (the slots it is scored
+    against must come from that planner: keep-slots plans cost more than IACO's on reform-v1),
+    a missing training budget, planner variants repeated where the scenario never plans, and an
+    unknown planner that is not named in the error."""
+    models = Path(__file__).resolve().parents[1] / "models"
+    res = evaluate(["reform-v1", "keep-v1"], ["models"], [1000], ["default"],
+                   overrides=dict(max_cycles=20), out=None, progress=False, models_dir=models,
+                   learned_planners=["iaco", "fixed"])
+    rows = {r["policy"]: r for r in res.rows}
+    reform = [p for p in rows if "reform-v1" in p]
+    assert sorted(p.rsplit(" ", 1)[1] for p in reform) == ["[fixed]", "[iaco]"]
+    by = {p.rsplit("[", 1)[1].rstrip("]"): rows[p] for p in reform}
+    assert by["fixed"]["planned_cost_mean"] > by["iaco"]["planned_cost_mean"]
+    assert all(r["learning_budget"].startswith("ppo ") and "M steps" in r["learning_budget"]
+               for r in res.rows)
+    assert [p for p in rows if "keep-v1" in p] == ["ppo:models/keep-v1 [iaco]"]
+    assert any("keep-v1 never plans" in n and "[fixed]" in n for n in res.notes)
+    with pytest.raises(ValueError, match="learned_planners: 'nope'"):
+        with_learned_planners(resolve_policies(["models"], ["keep-v1"], models)[0], ["nope"])
