@@ -385,8 +385,7 @@ def _applies(spec: PolicySpec, scenario: str, specs: Sequence[PolicySpec], notes
     if spec.planner and not _plans(scenario) \
             and (any(not o.planner for o in same) or same[0] is not spec):
         kept = next((o for o in same if not o.planner), same[0])
-        same_as = kept.label if kept.kind == "sb3" else kept.kind
-        note = f"{scenario} never plans: {spec.label} = {same_as}, not repeated"
+        note = f"{scenario} never plans: {spec.label} = {kept.label}, not repeated"
         if note not in notes:
             notes.append(note)
         return False
