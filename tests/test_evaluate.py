@@ -206,6 +206,7 @@ def test_learned_planners_run_each_model_per_planner_with_its_budget():
     assert all(r["learning_budget"].startswith("ppo ") and "M steps" in r["learning_budget"]
                for r in res.rows)
     assert [p for p in rows if "keep-v1" in p] == ["ppo:models/keep-v1 [iaco]"]
-    assert "keep-v1 never plans: ppo:models/keep-v1 [fixed] = ppo:models/keep-v1 [iaco], not repeated" in res.notes
+    kept = "keep-v1 never plans: ppo:models/keep-v1 [fixed] = ppo:models/keep-v1 [iaco], not repeated"
+    assert kept in res.notes
     with pytest.raises(ValueError, match="learned_planners: 'nope'"):
         with_learned_planners(resolve_policies(["models"], ["keep-v1"], models)[0], ["nope"])
