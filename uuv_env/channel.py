@@ -140,6 +140,10 @@ class AcousticChannel:
         self.history[step & self._ring_mask, np.arange(self.num_envs)] = message
 
     # ------------------------------------------------------------------ receiving
+    def distances(self, kin: Kinematics) -> np.ndarray:
+        """Vehicle-vehicle distances (B, N, N) of ``kin`` (what ``deliver`` and the metrics use)."""
+        return kin.distances()
+
     def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,
                 dist: np.ndarray) -> None:
         """Links from the distances ``dist`` (B, N, N), then delays and losses of this step:

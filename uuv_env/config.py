@@ -20,6 +20,7 @@ import numpy as np
 
 from .dynamics import PRESETS, VehicleParams
 from .finned import FINNED_PRESETS, FinnedParams
+from .kernels import BACKENDS
 from .link import LOSS_MODELS, MEDIUM_ACCESS, link_max_delay, modem_params, validate_link
 
 __all__ = ["EnvConfig", "DELAY_MODELS", "TOPOLOGIES", "ACTION_MODES", "RENDER_MODES", "OBS_FRAMES",
@@ -207,6 +208,8 @@ class EnvConfig:
     render_mode: str | None = None
     render_size: int = 640
     trail_length: int = 200
+    # --- implementation -----------------------------------------------------------------------
+    backend: str = "numpy"  # "numpy" | "numba" (uuv_env/kernels, extra "fast") | "auto"
     seed_offset: int = field(default=0, repr=False)
 
     def __post_init__(self) -> None:
@@ -290,6 +293,7 @@ class EnvConfig:
         _int("render_size", self.render_size, MIN_RENDER_SIZE, 4096, " (the renderer needs >= 96 px)")
         _int("trail_length", self.trail_length, 0, 10**6)
         _int("seed_offset", self.seed_offset, -(2**63), 2**63 - 1)
+        _choice("backend", self.backend, BACKENDS)
         self._validate_information()
 
     def _validate_information(self) -> None:

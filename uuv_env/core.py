@@ -30,7 +30,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from . import navigation
+from . import kernels, navigation
 from .channel import AcousticChannel
 from .config import EnvConfig
 from .events import ReformEvents
@@ -117,16 +117,31 @@ class Core:
         self.planner = make_planner(config.planner)
         self.obstacles = np.asarray(self.scenario.obstacles, dtype=float).reshape(-1, 3)
         self.leader = int(config.pinned_indices[0]) if config.pinned_indices else 0
-        self.plant = Plant(config, self.num_envs)
-        self.channel = AcousticChannel(config, self.num_envs)
+        #: where each kernelised stage runs, "numba" or "numpy" (``EnvConfig.backend``,
+        #: :func:`uuv_env.kernels.plan`); every other stage runs on numpy
+        self.stage_backends = kernels.plan(config)
+        self.backend = "numba" if "numba" in self.stage_backends.values() else "numpy"
+        fast = {k for k, v in self.stage_backends.items() if v == "numba"}
+        if fast:
+            from .kernels.channel import KernelChannel
+            from .kernels.dynamics import KernelPlant
+        self.plant = (KernelPlant if "dynamics" in fast else Plant)(config, self.num_envs)
+        self.channel = (KernelChannel if "communicate" in fast else AcousticChannel)(config, self.num_envs)
         self.static_adjacency, self.pinning = self.channel.static_adjacency, self.channel.pinning
         #: 1 for vehicles that observe the reference position (their slot error), else 0
         self.access = self.channel.access
         self.depth, self.ring = self.channel.depth, self.channel.ring
         self.layout = ObservationLayout.for_config(config)
-        self.observations = ObservationBuilder(
-            self.layout, config, self.num_envs, self.obstacles, self.pinning, self.access,
-            link=max(1.0, float(self.static_adjacency.max())))
+        obs_args = (self.layout, config, self.num_envs, self.obstacles, self.pinning, self.access)
+        link_max = max(1.0, float(self.static_adjacency.max()))
+        if "observe" in fast:
+            from .kernels.observe import KernelObservations
+            from .kernels.probe import complex_rounding
+
+            self.observations = KernelObservations(*obs_args, link=link_max,
+                                                   fused=complex_rounding() == "fused")
+        else:
+            self.observations = ObservationBuilder(*obs_args, link=link_max)
         self.obs_low, self.obs_high = self.observations.low, self.observations.high
         self.sonar = None if config.sonar_range is None else \
             Sonar(config, self.num_envs, self.obstacles)
@@ -289,7 +304,7 @@ class Core:
         (B, N, N) between the vehicles."""
         st = self.state
         self.channel.broadcast(st.step, self.channel.pack(kin, st.drift))
-        dist = kin.distances()
+        dist = self.channel.distances(kin)
         self.channel.deliver(st.step, st.comm_key, st.episode, dist)
         return dist
 

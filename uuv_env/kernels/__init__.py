@@ -1,0 +1,64 @@
+"""Optional numba kernels of the batched core's hot stages (``EnvConfig.backend``).
+
+The numpy stages of :mod:`uuv_env.core` are the reference implementation and the default. With
+``backend="numba"`` (or ``"auto"`` when numba is installed: ``pip install uuv-env[fast]``) the
+core builds these stage objects instead, each a subclass of its numpy stage with one method
+replaced by a fused loop that performs the same floating-point operations in the same order:
+
+- ``dynamics``: :class:`uuv_env.kernels.dynamics.KernelPlant` (both action modes, every
+  current model; the finned vehicle keeps the numpy plant);
+- ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
+  and topology, i.i.d. packet loss; the link layer of ``uuv_env/link.py`` keeps numpy);
+- ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
+  reference access, navigation drift, ``max_neighbours``, ``obs_slot_offset``, charted
+  obstacles; ranging noise and the sonar keep numpy).
+
+A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
+stage runs where and ``Core.kernel_stages`` records it. Results are bit-identical to the numpy
+path (``tests/test_kernels.py``). numba is imported only when a kernel is built.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+
+__all__ = ["BACKENDS", "available", "resolve_backend", "plan"]
+
+#: Values of ``EnvConfig.backend``.
+BACKENDS = ("numpy", "numba", "auto")
+#: Core stages that have a kernel.
+KERNEL_STAGES = ("dynamics", "communicate", "observe")
+
+
+def available() -> bool:
+    """Whether numba can be imported."""
+    return importlib.util.find_spec("numba") is not None
+
+
+def resolve_backend(name: str) -> str:
+    """``"numpy"`` or ``"numba"`` for an ``EnvConfig.backend`` value; ``"numba"`` without numba
+    raises ``ImportError`` naming the extra that installs it."""
+    if name not in BACKENDS:
+        raise ValueError(f"backend={name!r}: expected one of {BACKENDS}")
+    if name == "auto":
+        return "numba" if available() else "numpy"
+    if name == "numba" and not available():
+        raise ImportError("backend='numba': numba is not installed (pip install 'uuv-env[fast]', "
+                          "or use backend='numpy' or 'auto')")
+    return name
+
+
+def plan(config) -> dict[str, str]:
+    """Stage name -> ``"numba"`` or ``"numpy"``: where each kernelised stage of the core runs
+    for ``config`` (every other stage of ``Core.STAGES`` runs on numpy)."""
+    from .. import link
+
+    if resolve_backend(config.backend) == "numpy":
+        return dict.fromkeys(KERNEL_STAGES, "numpy")
+    from .observe import supports
+    from .probe import complex_rounding
+
+    covered = {"dynamics": not config.finned,
+               "communicate": not link.active(config),
+               "observe": supports(config) and complex_rounding() is not None}
+    return {k: "numba" if ok else "numpy" for k, ok in covered.items()}

@@ -1,0 +1,132 @@
+"""Fused kernels of the communicate stage: distances, delays, losses and the held send steps.
+
+:class:`KernelChannel` is :class:`uuv_env.channel.AcousticChannel` with ``deliver`` done in one
+loop per environment: the counter-based hash of :func:`uuv_env.rng.hash_uniform_pair` (the same
+SplitMix64 integer arithmetic, so the same draws), the delay of every model of
+:func:`uuv_env.comms.delay_steps`, i.i.d. packet loss, the range-limited topology, the "keep
+the newest" update and the copy of held messages whose ring slot is about to be overwritten.
+The link layer (``uuv_env/link.py``: TDMA, slotted ALOHA, modems, loss models, message periods)
+has no kernel: with it the channel keeps the numpy ``deliver``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..channel import AcousticChannel
+from ..comms import _PURPOSE_DELAY_LOSS
+from ._jit import jit
+
+__all__ = ["KernelChannel", "distances"]
+
+_GOLDEN = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+
+
+@jit
+def _mix(z):
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+@jit
+def distances(x, y, out):
+    """Vehicle-vehicle distances ``out`` (B, N, N) from positions (B, N), as
+    :meth:`uuv_env.kinematics.Kinematics.distances` computes them."""
+    nb, n = x.shape
+    for b in range(nb):
+        for i in range(n):
+            for j in range(n):
+                dx = x[b, i] - x[b, j]
+                dy = y[b, i] - y[b, j]
+                out[b, i, j] = math.sqrt(dx * dx + dy * dy)
+
+
+@jit
+def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth, jitter,
+             max_range, sound_speed, const_d, loss, draw, ranged, comm_range, ring, history, stale):
+    """Models: 0 none, 1 constant (``const_d`` steps), 2 uniform, 3 acoustic."""
+    nb, n = held.shape[0], held.shape[1]
+    scale = 1.0 / 4294967296.0
+    low32 = np.uint64(0xFFFFFFFF)
+    mask = ring - 1
+    for b in range(nb):
+        if ranged:
+            for i in range(n):
+                for j in range(n):
+                    link[b, i, j] = static[i, j] * (1.0 if dist[b, i, j] < comm_range else 0.0)
+        base = np.uint64(0)
+        if draw:
+            counter = (np.uint64(episode[b]) << np.uint64(32)) + np.uint64(step[b]) * np.uint64(8) \
+                + np.uint64(_PURPOSE_DELAY_LOSS)
+            base = _mix(np.uint64(key[b]) ^ (counter * _GOLDEN))
+        st = np.int64(step[b])
+        for i in range(n):
+            for j in range(n):
+                u_delay = 0.0
+                u_loss = 0.0
+                if draw:
+                    z = _mix(base + np.uint64(i * n + j + 1) * _GOLDEN)
+                    u_delay = np.float64(z >> np.uint64(32)) * scale
+                    u_loss = np.float64(z & low32) * scale
+                if model == 0:
+                    d = 0
+                elif model == 1:
+                    d = const_d
+                else:
+                    if model == 2:
+                        seconds = u_delay * tau
+                    else:
+                        seconds = min(dist[b, i, j], max_range) / sound_speed + tau
+                        if jitter > 0.0:
+                            seconds = seconds + u_delay * jitter
+                    d = min(np.int64(np.int32(math.ceil(seconds / cp - 1e-9))), depth - 1)
+                delivered = link[b, i, j] > 0
+                if loss > 0:
+                    delivered = delivered and u_loss >= loss
+                cand = st - d
+                if delivered and cand > held[b, i, j]:
+                    held[b, i, j] = cand
+                h = np.int64(held[b, i, j])
+                if h == st + 1 - ring:
+                    stale[b, i, j, :] = history[h & mask, b, j, :]
+
+
+class KernelChannel(AcousticChannel):
+    """:class:`uuv_env.channel.AcousticChannel` whose ``deliver`` is one fused loop (the ideal
+    broadcast path; a configuration with the link layer keeps the numpy ``deliver``)."""
+
+    def __init__(self, config, num_envs: int) -> None:
+        super().__init__(config, num_envs)
+        if self.link_layer is not None:
+            raise ValueError("KernelChannel: the link layer (uuv_env/link.py) has no kernel")
+        cfg = config
+        model = cfg.delay_model
+        self._model = ("none", "constant", "uniform", "acoustic").index(model)
+        self._const_d = 0
+        if model == "constant":
+            self._const_d = min(int(np.ceil(cfg.delay_seconds / cfg.control_period - 1e-9)), self.depth - 1)
+        self._draw = model == "uniform" or (model == "acoustic" and cfg.delay_jitter > 0) \
+            or cfg.packet_loss > 0
+        self.link = np.ascontiguousarray(self.link, dtype=np.float64)
+
+    def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,
+                dist: np.ndarray) -> None:
+        """As :meth:`uuv_env.channel.AcousticChannel.deliver`, one fused loop."""
+        cfg = self.config
+        _deliver(self.held, self.link, self.static_adjacency, dist, step, key, episode, self._model,
+                 float(cfg.delay_seconds), float(cfg.control_period), int(self.depth),
+                 float(cfg.delay_jitter), float(cfg.acoustic_max_range), float(cfg.sound_speed),
+                 int(self._const_d), float(cfg.packet_loss), self._draw, self._range,
+                 float(cfg.comm_range), int(self.ring), self.history, self.stale)
+
+    def distances(self, kin) -> np.ndarray:
+        """As :meth:`uuv_env.kinematics.Kinematics.distances`, one fused loop."""
+        x = np.ascontiguousarray(kin.x)
+        out = np.empty(x.shape + (x.shape[1],))
+        distances(x, np.ascontiguousarray(kin.y), out)
+        return out

@@ -1,0 +1,244 @@
+"""Fused kernel of the observe stage: own block, gather of the held messages, rotation, clip.
+
+:class:`KernelObservations` is :class:`uuv_env.observations.ObservationBuilder` with ``build``
+done in one loop per vehicle: the own block (slot error with navigation drift, withheld without
+reference access, rotated into the body frame), the neighbour blocks read straight from the
+channel's ring or its stale copies (every delay model and topology, the full layout and the
+``max_neighbours`` selection of the nearest linked senders), the design's ``slot_offset``, the
+charted obstacles and the clip to the published bounds. It performs the numpy path's float32 and
+float64 operations in the same order, with numpy's complex-multiply rounding found by
+:mod:`uuv_env.kernels.probe`, so the observations are bit-identical to the numpy path's.
+Ranging noise and the sonar keep the numpy ``build`` (:func:`supports`).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..channel import MESSAGE_WIDTH
+from ..observations import ObservationBuilder
+from ._complex import cmul
+from ._jit import jit
+
+__all__ = ["KernelObservations", "supports"]
+
+_F32_INF = np.float32(np.inf)
+
+
+def supports(config) -> bool:
+    """Whether the kernel covers ``config`` (no ranging noise, no sonar)."""
+    return config.ranging_noise == 0.0 and config.sonar_range is None
+
+
+@jit
+def _own(obs, b, i, kin, svel, sacc, drift, access, pinning, navigating, restricted, body, fused):
+    x_c, x_s = kin[4][b, i], kin[5][b, i]
+    ex, ey = kin[9][b, i], kin[10][b, i]
+    if navigating:
+        ex = ex + drift[b, i, 0]
+        ey = ey + drift[b, i, 1]
+    if restricted:
+        ex = ex * access[i]
+        ey = ey * access[i]
+    vec = ((ex, ey), (kin[11][b, i], kin[12][b, i]), (svel[b, i, 0], svel[b, i, 1]),
+           (sacc[b, i, 0], sacc[b, i, 1]))
+    obs[b, i, 0] = np.float32(x_c)
+    obs[b, i, 1] = np.float32(x_s)
+    for q in range(4):
+        re, im = vec[q]
+        if body:
+            re, im = cmul(re, im, x_c, -x_s, fused)
+        obs[b, i, 2 + 2 * q] = np.float32(re)
+        obs[b, i, 3 + 2 * q] = np.float32(im)
+    obs[b, i, 10] = np.float32(kin[1][b, i])
+    obs[b, i, 11] = np.float32(kin[2][b, i])
+    obs[b, i, 12] = np.float32(kin[3][b, i])
+    obs[b, i, 13] = np.float32(pinning[i])
+
+
+@jit
+def _nearest(b, i, kin, held, hist, stale, link, step, ring, k, senders):
+    """The k linked senders nearest receiver i (ties: lower index); returns how many."""
+    n = held.shape[1]
+    hx, hy = np.float32(kin[0][b, i]), np.float32(kin[8][b, i])
+    dist = np.empty(k, np.float32)
+    count = 0
+    mask = ring - 1
+    for j in range(n):
+        if j == i or not link[b, i, j] > 0:
+            continue
+        h = np.int64(held[b, i, j])
+        if h <= np.int64(step[b]) - ring:
+            px, py = stale[b, i, j, 0], stale[b, i, j, 1]
+        else:
+            px, py = hist[h & mask, b, j, 0], hist[h & mask, b, j, 1]
+        rx, ry = px - hx, py - hy
+        d2 = rx * rx + ry * ry
+        if not d2 < _F32_INF:  # NaN or inf: never selected (as the numpy path's bit keys)
+            continue
+        if count == k and not d2 < dist[k - 1]:
+            continue
+        at = count if count < k else k - 1
+        while at > 0 and d2 < dist[at - 1]:
+            dist[at] = dist[at - 1]
+            senders[at] = senders[at - 1]
+            at -= 1
+        dist[at] = d2
+        senders[at] = j
+        if count < k:
+            count += 1
+    return count
+
+
+@jit
+def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link, step, ring,
+           obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob):
+    """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N));
+    ``flags``: navigating, restricted, body, fused, nearest, slot_offset."""
+    navigating, restricted, body, fused, nearest, with_offset = (flags[0], flags[1], flags[2], flags[3],
+                                                                 flags[4], flags[5])
+    nbv, n = held.shape[0], held.shape[1]
+    mask = ring - 1
+    m2 = 2 * MESSAGE_WIDTH
+    senders = np.empty(max(k, 1), np.int64)
+    order = np.empty(max(n_ob, 1), np.int64)
+    surf = np.empty(max(n_ob, 1), np.float64)
+    n_obstacles = obstacles.shape[0]
+    for b in range(nbv):
+        for i in range(n):
+            _own(obs, b, i, kin, svel, sacc, drift, access, pinning, navigating, restricted, body, fused)
+            c32, ms32 = np.float32(kin[4][b, i]), np.float32(-kin[5][b, i])
+            x32, y32 = np.float32(kin[0][b, i]), np.float32(kin[8][b, i])
+            vx32, vy32 = np.float32(kin[6][b, i]), np.float32(kin[7][b, i])
+            if nearest:
+                count = _nearest(b, i, kin, held, hist, stale, link, step, ring, k, senders)
+            else:
+                count = k
+                for q in range(k):
+                    senders[q] = q if q < i else q + 1
+            for q in range(k):
+                at = nb_start + q * nb_size
+                if q >= count:
+                    for f in range(nb_size):
+                        obs[b, i, at + f] = 0.0
+                    continue
+                j = senders[q]
+                h = np.int64(held[b, i, j])
+                old = h <= np.int64(step[b]) - ring
+                for f in range(m2):
+                    obs[b, i, at + f] = stale[b, i, j, f] if old else hist[h & mask, b, j, f]
+                obs[b, i, at] -= x32
+                obs[b, i, at + 1] -= y32
+                obs[b, i, at + 2] -= vx32
+                obs[b, i, at + 3] -= vy32
+                if body:
+                    for p in range(5):
+                        re, im = cmul(obs[b, i, at + 2 * p], obs[b, i, at + 2 * p + 1], c32, ms32, fused)
+                        obs[b, i, at + 2 * p] = re
+                        obs[b, i, at + 2 * p + 1] = im
+                obs[b, i, at + m2] = np.float32(np.int64(step[b]) - h) * cp
+                obs[b, i, at + m2 + 1] = np.float32(link[b, i, j])
+                if with_offset:
+                    ore = (kin[0][b, j] - kin[9][b, j]) - (kin[0][b, i] - kin[9][b, i])
+                    oim = (kin[8][b, j] - kin[10][b, j]) - (kin[8][b, i] - kin[10][b, i])
+                    if body:
+                        ore, oim = cmul(ore, oim, kin[4][b, i], -kin[5][b, i], fused)
+                    obs[b, i, at + offset_at] = np.float32(ore)
+                    obs[b, i, at + offset_at + 1] = np.float32(oim)
+                if nearest:
+                    obs[b, i, at + id_at] = np.float32(j / (n - 1))
+                    obs[b, i, at + id_at + 1] = 1.0
+            if n_ob:
+                px, py = kin[0][b, i], kin[8][b, i]
+                if navigating:
+                    px, py = px + drift[b, i, 0], py + drift[b, i, 1]
+                got = 0
+                for o in range(n_obstacles):  # stable selection of the n_ob nearest surfaces
+                    sd = math.hypot(obstacles[o, 0] - px, obstacles[o, 1] - py) - obstacles[o, 2]
+                    if got == n_ob and not sd < surf[n_ob - 1]:
+                        continue
+                    at = got if got < n_ob else n_ob - 1
+                    while at > 0 and sd < surf[at - 1]:
+                        surf[at] = surf[at - 1]
+                        order[at] = order[at - 1]
+                        at -= 1
+                    surf[at] = sd
+                    order[at] = o
+                    if got < n_ob:
+                        got += 1
+                for q in range(n_ob):
+                    at = ob_start + 4 * q
+                    if q >= got:
+                        for f in range(4):
+                            obs[b, i, at + f] = 0.0
+                        continue
+                    o = order[q]
+                    ox, oy = obstacles[o, 0] - px, obstacles[o, 1] - py
+                    if body:
+                        cc, ss = kin[4][b, i], kin[5][b, i]
+                        ox, oy = cc * ox + ss * oy, cc * oy - ss * ox
+                    obs[b, i, at] = np.float32(ox)
+                    obs[b, i, at + 1] = np.float32(oy)
+                    obs[b, i, at + 2] = np.float32(obstacles[o, 2])
+                    obs[b, i, at + 3] = 1.0
+            for f in range(obs.shape[2]):  # fmin then fmax: NaN becomes the upper bound
+                val = obs[b, i, f]
+                if not val <= high[f]:
+                    val = high[f]
+                if val < low[f]:
+                    val = low[f]
+                obs[b, i, f] = val
+
+
+#: the Kinematics attributes handed to the kernel, in this order (``kin[q]`` in the loops)
+_FIELDS = ("x", "u", "v", "r", "c", "s", "vx", "vy", "y", "ex", "ey", "evx", "evy")
+#: the own block as the kernel writes it (checked against the layout at construction)
+_OWN = {"heading": slice(0, 2), "slot_error": slice(2, 4), "slot_error_rate": slice(4, 6),
+        "slot_velocity": slice(6, 8), "slot_acceleration": slice(8, 10),
+        "body_velocity": slice(10, 13), "pinned": slice(13, 14)}
+
+
+class KernelObservations(ObservationBuilder):
+    """:class:`uuv_env.observations.ObservationBuilder` whose ``build`` is one fused loop.
+
+    Args: those of :class:`uuv_env.observations.ObservationBuilder`, and ``fused``: numpy's
+    complex-multiply rounding on this machine (:func:`uuv_env.kernels.probe.complex_rounding`).
+    """
+
+    def __init__(self, layout, config, num_envs, obstacles, pinning, access, link=1.0,
+                 fused: bool = True) -> None:
+        super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
+        if not supports(config):
+            raise ValueError("KernelObservations: ranging noise and the sonar have no kernel")
+        if dict(layout.own) != _OWN or layout.neighbour["age"].start != 2 * MESSAGE_WIDTH \
+                or layout.neighbour["link"].start != 2 * MESSAGE_WIDTH + 1:
+            raise AssertionError("the observation layout no longer matches the kernel")
+        nb = layout.neighbour
+        self._offset_at = nb["slot_offset"].start if layout.slot_offset else -1
+        self._id_at = nb["vehicle_id"].start if layout.nearest else -1
+        if layout.nearest and nb["present"].start != self._id_at + 1:
+            raise AssertionError("vehicle_id and present must be adjacent in the neighbour block")
+        self._flags = np.array([self._navigating, self._restricted, self._body, bool(fused),
+                                layout.nearest, layout.slot_offset])
+        self._access = np.ascontiguousarray(access, dtype=np.float64)
+        self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
+        self._obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
+        self._cp = np.float32(config.control_period)
+
+    def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
+              episode: np.ndarray) -> np.ndarray:
+        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop."""
+        lay = self.layout
+        b, n = kin.x.shape
+        obs = np.empty((b, n, lay.size), np.float32)
+        cols = tuple(np.ascontiguousarray(getattr(kin, f), dtype=np.float64) for f in _FIELDS)
+        f32 = np.float32
+        _build(obs, cols, np.ascontiguousarray(kin.svel, dtype=np.float64),
+               np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._access,
+               self._pinning, channel.held, channel.history.view(f32), channel.stale.view(f32),
+               channel.link, step, int(channel.ring), self._obstacles, self.low, self.high,
+               self._flags, self._cp, lay.neighbour_start, lay.neighbour_size, lay.num_neighbours,
+               self._offset_at, self._id_at, lay.obstacle_start, lay.num_obstacles)
+        return obs

@@ -1,0 +1,46 @@
+"""How this machine's numpy multiplies complex numbers, so that the kernels round the same way.
+
+numpy's complex multiply ``(ar + i ai)(br + i bi)`` is, in builds whose SIMD loops use fused
+multiply-adds (x86-64 with AVX2/AVX-512, for example), ``re = fma(ar, br, -(ai bi))`` and
+``im = fma(ar, bi, ai br)``; on other builds the plain ``ar br - ai bi`` and ``ar bi + ai br``.
+The observation kernel reproduces either, chosen here by multiplying a fixed set of numbers with
+numpy and comparing bit for bit. If neither formula reproduces numpy, :func:`complex_rounding`
+returns None and the observation stage keeps its numpy implementation.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+
+__all__ = ["complex_rounding"]
+
+
+def _samples(dtype) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(12345)
+    a = (rng.normal(size=4096) + 1j * rng.normal(size=4096)).astype(dtype)
+    b = (rng.normal(size=4096) + 1j * rng.normal(size=4096)).astype(dtype)
+    return a, b
+
+
+@cache
+def complex_rounding() -> str | None:
+    """``"fused"``, ``"plain"`` or None (neither matches numpy for complex64 and complex128,
+    contiguous and broadcast operands)."""
+    from ._complex import cmul_arrays
+
+    found = set()
+    for dtype in (np.complex64, np.complex128):
+        a, b = _samples(dtype)
+        wide = a.reshape(-1, 4)
+        col = b[: wide.shape[0]].reshape(-1, 1)
+        cases = ((a, b, a * b), (wide.ravel(), np.repeat(col, 4, 1).ravel(), (wide * col).ravel()))
+        for x, y, want in cases:
+            ok = []
+            for fused in (True, False):
+                re, im = cmul_arrays(x.real.copy(), x.imag.copy(), y.real.copy(), y.imag.copy(), fused)
+                ok.append(np.array_equal(re.view(np.uint8), want.real.copy().view(np.uint8))
+                          and np.array_equal(im.view(np.uint8), want.imag.copy().view(np.uint8)))
+            found.add("fused" if ok[0] else "plain" if ok[1] else None)
+    return found.pop() if len(found) == 1 else None
