@@ -1,0 +1,143 @@
+"""The numba backend (uuv_env/kernels) against the numpy stages: bit-identical rollouts.
+
+Every registered scenario and a sweep of options run on both backends from the same seeds and
+actions; observations, rewards and reward terms, the physical state, the held send steps and the
+episode ends must agree bit for bit (the kernels perform the numpy path's floating-point
+operations in the same order, with numpy's complex-multiply rounding). The tests that need numba
+skip without it; CI installs the ``fast`` extra so that they run (docs/design.md, "Backends").
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from uuv_env import kernels
+from uuv_env.core import Core
+from uuv_env.env import make_config
+from uuv_env.scenarios import list_scenarios
+
+needs_numba = pytest.mark.skipif(not kernels.available(),
+                                 reason="numba is not installed (pip install 'uuv-env[fast]')")
+
+#: options of the sweep, each run on keep-v0 with both backends
+OPTIONS = [
+    dict(delay="uniform", delay_time=0.5, packet_loss=0.1),
+    dict(action_mode="accel"), dict(action_mode="accel", obs_frame="world"), dict(obs_frame="world"),
+    dict(topology="ring"), dict(topology="leader_follower"), dict(topology="range", comm_range=15.0),
+    dict(topology="given", adjacency=tuple(tuple(float((i + j) % 3 != 0 and i != j) for j in range(9))
+                                          for i in range(9))),
+    dict(delay="none"), dict(delay=0.35), dict(delay="acoustic"), dict(delay="acoustic", delay_jitter=0.2),
+    dict(current=(0.3, -0.2), current_amplitude=0.2),
+    dict(current=(0.3, -0.2), current_amplitude=0.2, current_model="relative"),
+    dict(nav_drift=0.05, pinned=(0,)), dict(reference_access="pinned", pinned=(0, 3)),
+    dict(max_neighbours=3), dict(max_neighbours=8), dict(max_neighbours=3, topology="range", comm_range=12.0),
+    dict(obs_slot_offset=True), dict(obs_slot_offset=True, max_neighbours=4, obs_frame="world"),
+    dict(dt=0.05), dict(vehicle="remus100"), dict(num_obstacles_obs=0),
+    # configurations that keep a numpy stage: the results must agree all the same
+    dict(ranging_noise=0.5), dict(vehicle="remus100_finned"), dict(modem="micromodem_fsk"),
+]
+
+
+def _rollout(name: str, backend: str, steps: int, b: int = 2, **overrides) -> tuple[list, Core]:
+    core = Core(make_config(name, backend=backend, **overrides), num_envs=b)
+    record = [core.reset(seeds=11)]
+    rng = np.random.default_rng(5)
+    for _ in range(steps):
+        r = core.step(rng.uniform(-1.2, 1.2, (b, core.n, 2)))
+        record += [r.obs, r.reward, *r.terms.values(), r.terminated, r.truncated,
+                   core.state.phys.copy(), core.channel.held.copy(), core.state.metrics.error.copy()]
+        if r.terminated.any() or r.truncated.any():
+            break
+    return record, core
+
+
+def _assert_same(name: str, steps: int = 20, **overrides) -> Core:
+    want, _ = _rollout(name, "numpy", steps, **overrides)
+    got, core = _rollout(name, "numba", steps, **overrides)
+    assert len(want) == len(got)
+    for k, (a, c) in enumerate(zip(want, got)):
+        assert a.dtype == c.dtype and a.shape == c.shape, k
+        assert np.array_equal(np.ascontiguousarray(a).view(np.uint8),
+                              np.ascontiguousarray(c).view(np.uint8)), f"{name} {overrides}: entry {k}"
+    return core
+
+
+@needs_numba
+@pytest.mark.parametrize("name", list_scenarios())
+def test_every_scenario_is_bit_identical(name):
+    _assert_same(name)
+
+
+@needs_numba
+@pytest.mark.parametrize("options", OPTIONS, ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items())[:60])
+def test_option_sweep_is_bit_identical(options):
+    _assert_same("keep-v0", steps=30, **options)
+
+
+@needs_numba
+def test_obstacles_and_reform_with_world_frame_and_drift():
+    _assert_same("obstacle-v0", steps=40, obs_frame="world", nav_drift=0.05, pinned=(0,))
+    _assert_same("reform-v0", steps=40, max_neighbours=4, obs_slot_offset=True)
+
+
+@needs_numba
+def test_a_blow_up_ends_the_same_way():
+    """A state beyond STATE_LIMIT: same reason and the same kept state on both backends."""
+    out = []
+    for backend in ("numpy", "numba"):
+        core = Core(make_config("keep-v0", backend=backend), num_envs=2)
+        core.reset(seeds=3)
+        core.state.phys[3, 1] = 2e6  # surge far beyond any physical value in environment 1
+        r = core.step(np.zeros((2, core.n, 2)))
+        out.append((r.reason, r.terminated, core.state.phys.copy()))
+    assert out[0][0] == out[1][0] == ["", "state_out_of_bounds"]
+    assert np.array_equal(out[0][1], out[1][1]) and np.array_equal(out[0][2], out[1][2])
+
+
+@needs_numba
+def test_stage_backends_name_the_numpy_fallbacks():
+    full = Core(make_config("keep-v0", backend="numba")).stage_backends
+    assert full == {"dynamics": "numba", "communicate": "numba", "observe": "numba"}
+    for stage, option in (("dynamics", dict(vehicle="remus100_finned")),
+                          ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(ranging_noise=0.3)),
+                          ("observe", dict(sonar_range=30.0))):
+        backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends
+        assert backends[stage] == "numpy" and list(backends.values()).count("numpy") == 1, option
+    assert Core(make_config("keep-v0", backend="auto")).backend == "numba"
+
+
+@needs_numba
+def test_the_complex_rounding_of_this_numpy_is_known():
+    from uuv_env.kernels.probe import complex_rounding
+
+    assert complex_rounding() in ("fused", "plain")
+
+
+@needs_numba
+def test_pettingzoo_env_runs_on_numba():
+    from uuv_env import make_env
+
+    env = make_env("keep-v0", backend="numba")
+    obs, _ = env.reset(seed=0)
+    ref = make_env("keep-v0")
+    want, _ = ref.reset(seed=0)
+    acts = {a: np.full(2, 0.3, np.float32) for a in env.possible_agents}
+    for _ in range(5):
+        obs = env.step(acts)[0]
+        want = ref.step(acts)[0]
+    assert all(np.array_equal(obs[a], want[a]) for a in env.possible_agents)
+
+
+def test_default_backend_is_numpy_and_bad_values_are_named():
+    assert make_config("keep-v0").backend == "numpy"
+    assert set(Core(make_config("keep-v0")).stage_backends.values()) == {"numpy"}
+    with pytest.raises(ValueError, match="backend"):
+        make_config("keep-v0", backend="fortran")
+
+
+def test_numba_without_numba_raises_a_clear_error(monkeypatch):
+    monkeypatch.setattr(kernels, "available", lambda: False)
+    with pytest.raises(ImportError, match=r"uuv-env\[fast\]"):
+        Core(make_config("keep-v0", backend="numba"))
+    assert Core(make_config("keep-v0", backend="auto")).backend == "numpy"
