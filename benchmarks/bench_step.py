@@ -104,6 +104,8 @@ def main() -> None:
     ap.add_argument("--scaling", action="store_true", help="the team-size scaling table")
     ap.add_argument("--peers", action="store_true", help="ratios against MPE2 and VMAS")
     ap.add_argument("--rounds", type=int, default=5, help="--peers: interleaved rounds")
+    ap.add_argument("--backends", default="numpy", help="--peers: comma-separated EnvConfig.backend "
+                    "values to measure, e.g. numpy,numba (numba: the 'fast' extra)")
     args = ap.parse_args()
     min_time = 0.1 if args.quick else 1.0
     if args.scaling:
@@ -112,7 +114,7 @@ def main() -> None:
         from peers import peers_main
 
         return peers_main(SETTINGS, 3 if args.quick else args.rounds, 0.1 if args.quick else 0.5,
-                          write=not args.quick)
+                          write=not args.quick, backends=tuple(args.backends.split(",")))
     sizes = (1, 16) if args.quick else SIZES
     cfg = make_config("keep-v0", **SETTINGS)
     results: dict = {"settings": {**SETTINGS, "num_vehicles": cfg.num_vehicles, "scenario": "keep-v0",

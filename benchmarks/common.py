@@ -33,7 +33,7 @@ def machine_info() -> dict[str, Any]:
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    for mod in ("scipy", "gymnasium", "pettingzoo", "stable_baselines3", "torch"):
+    for mod in ("scipy", "gymnasium", "pettingzoo", "stable_baselines3", "torch", "numba"):
         try:
             info[mod] = __import__(mod).__version__
         except Exception:

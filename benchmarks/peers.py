@@ -5,7 +5,9 @@
 - the batched core vs VMAS ``simple_spread`` with 9 agents on the CPU, one torch thread, at
   B = 1, 256, 4096 (env-steps/s, each env stepping all 9 agents);
 - the bare numpy RK4 loop of the same model (``rk4_reference``) vs the full core step at
-  B = 4096 (how many times faster the bare physics is than the whole step).
+  B = 4096 (how many times faster the bare physics is than the whole step);
+- each of these for every backend asked for (``--backends numpy,numba``), and the numba core
+  over the numpy core at each B.
 
 Every round measures each pair back to back, so a load change on a shared machine hits both
 sides of a ratio alike; the reported ratio is the median over rounds. The peers are optional
@@ -85,18 +87,31 @@ def _bare(settings: dict, b: int):
     return one
 
 
-def peers_main(settings: dict, rounds: int, min_time: float, write: bool = True) -> dict:
-    """Run the interleaved comparisons, print the medians, write ``bench_step_peers.json``."""
+def peers_main(settings: dict, rounds: int, min_time: float, write: bool = True,
+               backends: tuple[str, ...] = ("numpy",)) -> dict:
+    """Run the interleaved comparisons, print the medians, write ``bench_step_peers.json``.
+
+    ``backends``: the core's ``EnvConfig.backend`` values to measure (names of the numba
+    comparisons carry ``_numba``; with two backends they are also compared with each other)."""
     import torch
 
     torch.set_num_threads(1)
-    pairs: dict[str, tuple[Callable, Callable, float]] = {
-        "pettingzoo_uuv_over_mpe2_simple_spread_N9": (_uuv_pettingzoo(settings), _mpe_pettingzoo(), 1.0)}
-    for b in PEER_SIZES:
-        pairs[f"core_over_vmas_simple_spread_B{b}"] = (_uuv_core(settings, b), _vmas(b), float(b))
+    pairs: dict[str, tuple[Callable, Callable, float]] = {}
     big = PEER_SIZES[-1]
-    # the other way round: how much faster the bare loop is than the full step (goal <= 3)
-    pairs[f"bare_rk4_over_core_B{big}"] = (_bare(settings, big), _uuv_core(settings, big), float(big))
+    mpe, vm = _mpe_pettingzoo(), {b: _vmas(b) for b in PEER_SIZES}
+    for backend in backends:
+        opts = {**settings, "backend": backend}
+        tag = "" if backend == "numpy" else f"_{backend}"
+        pairs[f"pettingzoo_uuv{tag}_over_mpe2_simple_spread_N9"] = (_uuv_pettingzoo(opts), mpe, 1.0)
+        for b in PEER_SIZES:
+            pairs[f"core{tag}_over_vmas_simple_spread_B{b}"] = (_uuv_core(opts, b), vm[b], float(b))
+        # the other way round: how much faster the bare loop is than the full step (goal <= 3)
+        pairs[f"bare_rk4_over_core{tag}_B{big}"] = (_bare(settings, big), _uuv_core(opts, big), float(big))
+    if len(backends) > 1:  # the backends against each other, same run
+        for b in PEER_SIZES:
+            pairs[f"core_{backends[1]}_over_{backends[0]}_B{b}"] = (
+                _uuv_core({**settings, "backend": backends[1]}, b),
+                _uuv_core({**settings, "backend": backends[0]}, b), float(b))
     samples: dict[str, list[tuple[float, float]]] = {name: [] for name in pairs}
     for fa, fb, _ in pairs.values():  # warm-up
         fa(), fb()
@@ -116,7 +131,8 @@ def peers_main(settings: dict, rounds: int, min_time: float, write: bool = True)
     import mpe2
     import vmas
 
-    payload = {"settings": settings, "rounds": rounds, "seconds_per_measurement": min_time,
+    payload = {"settings": settings, "backends": list(backends), "rounds": rounds,
+               "seconds_per_measurement": min_time,
                "torch_threads": torch.get_num_threads(), "torch": torch.__version__,
                "vmas": getattr(vmas, "__version__", None), "mpe2": getattr(mpe2, "__version__", None),
                "units": "PettingZoo: steps/s of one env; core/VMAS/bare: env-steps/s (9 agents each)",
