@@ -34,8 +34,9 @@ OPTIONS = [
     dict(max_neighbours=3), dict(max_neighbours=8), dict(max_neighbours=3, topology="range", comm_range=12.0),
     dict(obs_slot_offset=True), dict(obs_slot_offset=True, max_neighbours=4, obs_frame="world"),
     dict(dt=0.05), dict(vehicle="remus100"), dict(num_obstacles_obs=0),
+    dict(ranging_noise=0.5), dict(ranging_noise=0.5, max_neighbours=3, obs_frame="world"),
     # configurations that keep a numpy stage: the results must agree all the same
-    dict(ranging_noise=0.5), dict(vehicle="remus100_finned"), dict(modem="micromodem_fsk"),
+    dict(vehicle="remus100_finned"), dict(modem="micromodem_fsk"), dict(medium_access="tdma", modem="psk_5k"),
 ]
 
 
@@ -100,8 +101,7 @@ def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
     assert full == {"dynamics": "numba", "communicate": "numba", "observe": "numba"}
     for stage, option in (("dynamics", dict(vehicle="remus100_finned")),
-                          ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(ranging_noise=0.3)),
-                          ("observe", dict(sonar_range=30.0))):
+                          ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
         backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends
         assert backends[stage] == "numpy" and list(backends.values()).count("numpy") == 1, option
     assert Core(make_config("keep-v0", backend="auto")).backend == "numba"

@@ -10,8 +10,8 @@ replaced by a fused loop that performs the same floating-point operations in the
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
   and topology, i.i.d. packet loss; the link layer of ``uuv_env/link.py`` keeps numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
-  reference access, navigation drift, ``max_neighbours``, ``obs_slot_offset``, charted
-  obstacles; ranging noise and the sonar keep numpy).
+  reference access, navigation drift, ranging noise, ``max_neighbours``, ``obs_slot_offset``,
+  charted obstacles; the sonar keeps numpy).
 
 A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
 stage runs where and ``Core.kernel_stages`` records it. Results are bit-identical to the numpy

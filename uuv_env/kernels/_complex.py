@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._jit import fma, jit
+from ._jit import fma, inline, jit
 
 __all__ = ["cmul", "cmul_arrays"]
 
 
-@jit
+@inline
 def cmul(ar, ai, br, bi, fused):
     """``(ar + i ai)(br + i bi)`` as ``(re, im)``; ``fused``: numpy's fused-multiply-add rounding."""
     if fused:

@@ -12,12 +12,18 @@ from __future__ import annotations
 import numba
 from numba.extending import intrinsic
 
-__all__ = ["jit", "fma"]
+__all__ = ["jit", "inline", "fma"]
 
 
 def jit(func):
     """``numba.njit`` with the kernels' options (cached, no fastmath, no threads)."""
     return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(func)
+
+
+def inline(func):
+    """:func:`jit` for helpers called in the loops, inlined into the caller at numba's IR level
+    (a plain call that takes arrays pays their reference counting on every call)."""
+    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True, inline="always")(func)
 
 
 @intrinsic

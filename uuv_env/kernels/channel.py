@@ -17,7 +17,7 @@ import numpy as np
 
 from ..channel import AcousticChannel
 from ..comms import _PURPOSE_DELAY_LOSS
-from ._jit import jit
+from ._jit import inline, jit
 
 __all__ = ["KernelChannel", "distances"]
 
@@ -26,7 +26,7 @@ _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
 
 
-@jit
+@inline
 def _mix(z):
     z = (z ^ (z >> np.uint64(30))) * _M1
     z = (z ^ (z >> np.uint64(27))) * _M2
@@ -93,7 +93,7 @@ def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth
                     held[b, i, j] = cand
                 h = np.int64(held[b, i, j])
                 if h == st + 1 - ring:
-                    stale[b, i, j, :] = history[h & mask, b, j, :]
+                    stale[b, i, j, :] = history[b, h & mask, j, :]
 
 
 class KernelChannel(AcousticChannel):
@@ -113,6 +113,11 @@ class KernelChannel(AcousticChannel):
         self._draw = model == "uniform" or (model == "acoustic" and cfg.delay_jitter > 0) \
             or cfg.packet_loss > 0
         self.link = np.ascontiguousarray(self.link, dtype=np.float64)
+        # The ring laid out environment-major in memory, (B, H, N, M), so that one environment's
+        # messages are close together for the kernels; ``history`` stays the (H, B, N, M) view
+        # that the numpy methods index.
+        self.history_by_env = np.zeros((num_envs, self.ring) + self.history.shape[2:], self.history.dtype)
+        self.history = self.history_by_env.transpose(1, 0, 2, 3)
 
     def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,
                 dist: np.ndarray) -> None:
@@ -122,7 +127,7 @@ class KernelChannel(AcousticChannel):
                  float(cfg.delay_seconds), float(cfg.control_period), int(self.depth),
                  float(cfg.delay_jitter), float(cfg.acoustic_max_range), float(cfg.sound_speed),
                  int(self._const_d), float(cfg.packet_loss), self._draw, self._range,
-                 float(cfg.comm_range), int(self.ring), self.history, self.stale)
+                 float(cfg.comm_range), int(self.ring), self.history_by_env, self.stale)
 
     def distances(self, kin) -> np.ndarray:
         """As :meth:`uuv_env.kinematics.Kinematics.distances`, one fused loop."""

@@ -16,14 +16,14 @@ import numpy as np
 
 from ..dynamics import _SMALL_ANGLE, _Coefficients
 from ..plant import STATE_LIMIT, Plant
-from ._jit import jit
+from ._jit import inline, jit
 
 __all__ = ["KernelPlant"]
 
 _BIG2 = _SMALL_ANGLE * _SMALL_ANGLE
 
 
-@jit
+@inline
 def _rotate(c0, s0, d, big2):
     d2 = d * d
     if d2 > big2:
@@ -34,7 +34,7 @@ def _rotate(c0, s0, d, big2):
     return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
-@jit
+@inline
 def _stage(u, v, r, c, s, fu, fr, k, ax, ay, accel):
     du = k[0] * (v * r) - k[1] * u + fu
     dv = -k[2] * (u * r) - k[3] * v

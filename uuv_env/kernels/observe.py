@@ -8,7 +8,8 @@ channel's ring or its stale copies (every delay model and topology, the full lay
 charted obstacles and the clip to the published bounds. It performs the numpy path's float32 and
 float64 operations in the same order, with numpy's complex-multiply rounding found by
 :mod:`uuv_env.kernels.probe`, so the observations are bit-identical to the numpy path's.
-Ranging noise and the sonar keep the numpy ``build`` (:func:`supports`).
+The ranging noise is drawn by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair
+and added in the loop; the sonar keeps the numpy ``build`` (:func:`supports`).
 """
 
 from __future__ import annotations
@@ -17,10 +18,12 @@ import math
 
 import numpy as np
 
+from .. import navigation
 from ..channel import MESSAGE_WIDTH
+from ..comms import offdiag
 from ..observations import ObservationBuilder
 from ._complex import cmul
-from ._jit import jit
+from ._jit import inline, jit
 
 __all__ = ["KernelObservations", "supports"]
 
@@ -28,42 +31,47 @@ _F32_INF = np.float32(np.inf)
 
 
 def supports(config) -> bool:
-    """Whether the kernel covers ``config`` (no ranging noise, no sonar)."""
-    return config.ranging_noise == 0.0 and config.sonar_range is None
+    """Whether the kernel covers ``config`` (everything but the sonar)."""
+    return config.sonar_range is None
 
 
-@jit
-def _own(obs, b, i, kin, svel, sacc, drift, access, pinning, navigating, restricted, body, fused):
-    x_c, x_s = kin[4][b, i], kin[5][b, i]
-    ex, ey = kin[9][b, i], kin[10][b, i]
+@inline
+def _pair(obs, b, i, at, re, im, c, s, body, fused):
+    """An own 2-D vector at ``at``, rotated by -psi in the body frame (complex128, as numpy)."""
+    if body:
+        re, im = cmul(re, im, c, -s, fused)
+    obs[b, i, at] = np.float32(re)
+    obs[b, i, at + 1] = np.float32(im)
+
+
+@inline
+def _own(obs, b, i, ku, kv, kr, kc, ks, kex, key, kevx, kevy, svel, sacc, drift, access, pinning,
+         navigating, restricted, body, fused):
+    x_c, x_s = kc[b, i], ks[b, i]
+    ex, ey = kex[b, i], key[b, i]
     if navigating:
         ex = ex + drift[b, i, 0]
         ey = ey + drift[b, i, 1]
     if restricted:
         ex = ex * access[i]
         ey = ey * access[i]
-    vec = ((ex, ey), (kin[11][b, i], kin[12][b, i]), (svel[b, i, 0], svel[b, i, 1]),
-           (sacc[b, i, 0], sacc[b, i, 1]))
     obs[b, i, 0] = np.float32(x_c)
     obs[b, i, 1] = np.float32(x_s)
-    for q in range(4):
-        re, im = vec[q]
-        if body:
-            re, im = cmul(re, im, x_c, -x_s, fused)
-        obs[b, i, 2 + 2 * q] = np.float32(re)
-        obs[b, i, 3 + 2 * q] = np.float32(im)
-    obs[b, i, 10] = np.float32(kin[1][b, i])
-    obs[b, i, 11] = np.float32(kin[2][b, i])
-    obs[b, i, 12] = np.float32(kin[3][b, i])
+    _pair(obs, b, i, 2, ex, ey, x_c, x_s, body, fused)
+    _pair(obs, b, i, 4, kevx[b, i], kevy[b, i], x_c, x_s, body, fused)
+    _pair(obs, b, i, 6, svel[b, i, 0], svel[b, i, 1], x_c, x_s, body, fused)
+    _pair(obs, b, i, 8, sacc[b, i, 0], sacc[b, i, 1], x_c, x_s, body, fused)
+    obs[b, i, 10] = np.float32(ku[b, i])
+    obs[b, i, 11] = np.float32(kv[b, i])
+    obs[b, i, 12] = np.float32(kr[b, i])
     obs[b, i, 13] = np.float32(pinning[i])
 
 
-@jit
-def _nearest(b, i, kin, held, hist, stale, link, step, ring, k, senders):
+@inline
+def _nearest(b, i, kx, ky, held, hist, stale, link, step, ring, k, senders, dist):
     """The k linked senders nearest receiver i (ties: lower index); returns how many."""
     n = held.shape[1]
-    hx, hy = np.float32(kin[0][b, i]), np.float32(kin[8][b, i])
-    dist = np.empty(k, np.float32)
+    hx, hy = np.float32(kx[b, i]), np.float32(ky[b, i])
     count = 0
     mask = ring - 1
     for j in range(n):
@@ -73,7 +81,7 @@ def _nearest(b, i, kin, held, hist, stale, link, step, ring, k, senders):
         if h <= np.int64(step[b]) - ring:
             px, py = stale[b, i, j, 0], stale[b, i, j, 1]
         else:
-            px, py = hist[h & mask, b, j, 0], hist[h & mask, b, j, 1]
+            px, py = hist[b, h & mask, j, 0], hist[b, h & mask, j, 1]
         rx, ry = px - hx, py - hy
         d2 = rx * rx + ry * ry
         if not d2 < _F32_INF:  # NaN or inf: never selected (as the numpy path's bit keys)
@@ -94,11 +102,15 @@ def _nearest(b, i, kin, held, hist, stale, link, step, ring, k, senders):
 
 @jit
 def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link, step, ring,
-           obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob):
+           obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob,
+           noise_x, noise_y):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N));
-    ``flags``: navigating, restricted, body, fused, nearest, slot_offset."""
-    navigating, restricted, body, fused, nearest, with_offset = (flags[0], flags[1], flags[2], flags[3],
-                                                                 flags[4], flags[5])
+    ``flags``: navigating, restricted, body, fused, nearest, slot_offset, ranging noise;
+    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block."""
+    navigating, restricted, body, fused, nearest, with_offset, ranging = (
+        flags[0], flags[1], flags[2], flags[3], flags[4], flags[5], flags[6])
+    kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
+    near_d2 = np.empty(max(k, 1), np.float32)
     nbv, n = held.shape[0], held.shape[1]
     mask = ring - 1
     m2 = 2 * MESSAGE_WIDTH
@@ -108,12 +120,13 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
     n_obstacles = obstacles.shape[0]
     for b in range(nbv):
         for i in range(n):
-            _own(obs, b, i, kin, svel, sacc, drift, access, pinning, navigating, restricted, body, fused)
-            c32, ms32 = np.float32(kin[4][b, i]), np.float32(-kin[5][b, i])
-            x32, y32 = np.float32(kin[0][b, i]), np.float32(kin[8][b, i])
-            vx32, vy32 = np.float32(kin[6][b, i]), np.float32(kin[7][b, i])
+            _own(obs, b, i, ku, kv, kr, kc, ks, kex, key, kevx, kevy, svel, sacc, drift, access, pinning,
+                 navigating, restricted, body, fused)
+            c32, ms32 = np.float32(kc[b, i]), np.float32(-ks[b, i])
+            x32, y32 = np.float32(kx[b, i]), np.float32(ky[b, i])
+            vx32, vy32 = np.float32(kvx[b, i]), np.float32(kvy[b, i])
             if nearest:
-                count = _nearest(b, i, kin, held, hist, stale, link, step, ring, k, senders)
+                count = _nearest(b, i, kx, ky, held, hist, stale, link, step, ring, k, senders, near_d2)
             else:
                 count = k
                 for q in range(k):
@@ -128,11 +141,15 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
                 h = np.int64(held[b, i, j])
                 old = h <= np.int64(step[b]) - ring
                 for f in range(m2):
-                    obs[b, i, at + f] = stale[b, i, j, f] if old else hist[h & mask, b, j, f]
+                    obs[b, i, at + f] = stale[b, i, j, f] if old else hist[b, h & mask, j, f]
                 obs[b, i, at] -= x32
                 obs[b, i, at + 1] -= y32
                 obs[b, i, at + 2] -= vx32
                 obs[b, i, at + 3] -= vy32
+                if ranging:
+                    blk = j if j < i else j - 1
+                    obs[b, i, at] += noise_x[b, i, blk]
+                    obs[b, i, at + 1] += noise_y[b, i, blk]
                 if body:
                     for p in range(5):
                         re, im = cmul(obs[b, i, at + 2 * p], obs[b, i, at + 2 * p + 1], c32, ms32, fused)
@@ -141,17 +158,17 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
                 obs[b, i, at + m2] = np.float32(np.int64(step[b]) - h) * cp
                 obs[b, i, at + m2 + 1] = np.float32(link[b, i, j])
                 if with_offset:
-                    ore = (kin[0][b, j] - kin[9][b, j]) - (kin[0][b, i] - kin[9][b, i])
-                    oim = (kin[8][b, j] - kin[10][b, j]) - (kin[8][b, i] - kin[10][b, i])
+                    ore = (kx[b, j] - kex[b, j]) - (kx[b, i] - kex[b, i])
+                    oim = (ky[b, j] - key[b, j]) - (ky[b, i] - key[b, i])
                     if body:
-                        ore, oim = cmul(ore, oim, kin[4][b, i], -kin[5][b, i], fused)
+                        ore, oim = cmul(ore, oim, kc[b, i], -ks[b, i], fused)
                     obs[b, i, at + offset_at] = np.float32(ore)
                     obs[b, i, at + offset_at + 1] = np.float32(oim)
                 if nearest:
                     obs[b, i, at + id_at] = np.float32(j / (n - 1))
                     obs[b, i, at + id_at + 1] = 1.0
             if n_ob:
-                px, py = kin[0][b, i], kin[8][b, i]
+                px, py = kx[b, i], ky[b, i]
                 if navigating:
                     px, py = px + drift[b, i, 0], py + drift[b, i, 1]
                 got = 0
@@ -177,7 +194,7 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
                     o = order[q]
                     ox, oy = obstacles[o, 0] - px, obstacles[o, 1] - py
                     if body:
-                        cc, ss = kin[4][b, i], kin[5][b, i]
+                        cc, ss = kc[b, i], ks[b, i]
                         ox, oy = cc * ox + ss * oy, cc * oy - ss * ox
                     obs[b, i, at] = np.float32(ox)
                     obs[b, i, at + 1] = np.float32(oy)
@@ -192,7 +209,13 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
                 obs[b, i, f] = val
 
 
-#: the Kinematics attributes handed to the kernel, in this order (``kin[q]`` in the loops)
+def _by_env(channel) -> np.ndarray:
+    """The channel's ring as (B, H, N, M): the kernel channel's own array, else a view."""
+    by_env = getattr(channel, "history_by_env", None)
+    return by_env if by_env is not None else channel.history.transpose(1, 0, 2, 3)
+
+
+#: the Kinematics attributes handed to the kernel, in this order (unpacked once in ``_build``)
 _FIELDS = ("x", "u", "v", "r", "c", "s", "vx", "vy", "y", "ex", "ey", "evx", "evy")
 #: the own block as the kernel writes it (checked against the layout at construction)
 _OWN = {"heading": slice(0, 2), "slot_error": slice(2, 4), "slot_error_rate": slice(4, 6),
@@ -211,7 +234,7 @@ class KernelObservations(ObservationBuilder):
                  fused: bool = True) -> None:
         super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
         if not supports(config):
-            raise ValueError("KernelObservations: ranging noise and the sonar have no kernel")
+            raise ValueError("KernelObservations: the sonar has no kernel")
         if dict(layout.own) != _OWN or layout.neighbour["age"].start != 2 * MESSAGE_WIDTH \
                 or layout.neighbour["link"].start != 2 * MESSAGE_WIDTH + 1:
             raise AssertionError("the observation layout no longer matches the kernel")
@@ -221,7 +244,8 @@ class KernelObservations(ObservationBuilder):
         if layout.nearest and nb["present"].start != self._id_at + 1:
             raise AssertionError("vehicle_id and present must be adjacent in the neighbour block")
         self._flags = np.array([self._navigating, self._restricted, self._body, bool(fused),
-                                layout.nearest, layout.slot_offset])
+                                layout.nearest, layout.slot_offset, config.ranging_noise > 0.0])
+        self._no_noise = np.zeros((1, 1, 1), np.float32)
         self._access = np.ascontiguousarray(access, dtype=np.float64)
         self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
         self._obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
@@ -235,10 +259,15 @@ class KernelObservations(ObservationBuilder):
         obs = np.empty((b, n, lay.size), np.float32)
         cols = tuple(np.ascontiguousarray(getattr(kin, f), dtype=np.float64) for f in _FIELDS)
         f32 = np.float32
+        nx = ny = self._no_noise
+        if self.config.ranging_noise > 0.0:  # the numpy draws, one per held message and block
+            nx, ny = navigation.ranging_noise(comm_key, episode, offdiag(channel.held),
+                                              self.config.ranging_noise)
+            nx, ny = nx.astype(f32), ny.astype(f32)
         _build(obs, cols, np.ascontiguousarray(kin.svel, dtype=np.float64),
                np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._access,
-               self._pinning, channel.held, channel.history.view(f32), channel.stale.view(f32),
+               self._pinning, channel.held, _by_env(channel).view(f32), channel.stale.view(f32),
                channel.link, step, int(channel.ring), self._obstacles, self.low, self.high,
                self._flags, self._cp, lay.neighbour_start, lay.neighbour_size, lay.num_neighbours,
-               self._offset_at, self._id_at, lay.obstacle_start, lay.num_obstacles)
+               self._offset_at, self._id_at, lay.obstacle_start, lay.num_obstacles, nx, ny)
         return obs
