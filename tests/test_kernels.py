@@ -9,12 +9,15 @@ skip without it; CI installs the ``fast`` extra so that they run (docs/design.md
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from uuv_env import kernels
 from uuv_env.core import Core
 from uuv_env.env import make_config
+from uuv_env.metrics import Metrics
 from uuv_env.scenarios import list_scenarios
 
 needs_numba = pytest.mark.skipif(not kernels.available(),
@@ -47,7 +50,8 @@ def _rollout(name: str, backend: str, steps: int, b: int = 2, **overrides) -> tu
     for _ in range(steps):
         r = core.step(rng.uniform(-1.2, 1.2, (b, core.n, 2)))
         record += [r.obs, r.reward, *r.terms.values(), r.terminated, r.truncated,
-                   core.state.phys.copy(), core.channel.held.copy(), core.state.metrics.error.copy()]
+                   core.state.phys.copy(), core.channel.held.copy(),
+                   *(np.array(getattr(core.state.metrics, f.name)) for f in dataclasses.fields(Metrics))]
         if r.terminated.any() or r.truncated.any():
             break
     return record, core
@@ -83,6 +87,16 @@ def test_obstacles_and_reform_with_world_frame_and_drift():
 
 
 @needs_numba
+@pytest.mark.parametrize("n", [2, 7, 8, 9, 16, 17, 129, 130, 255, 256, 300, 512])
+def test_row_sum_is_numpys_sum(n):
+    from uuv_env.kernels.metrics import row_sum
+
+    rows = np.random.default_rng(n).exponential(size=(50, n)) ** 3
+    want = rows.sum(axis=1)
+    assert np.array_equal([row_sum(r, n) for r in rows], want)
+
+
+@needs_numba
 def test_a_blow_up_ends_the_same_way():
     """A state beyond STATE_LIMIT: same reason and the same kept state on both backends."""
     out = []
@@ -99,7 +113,7 @@ def test_a_blow_up_ends_the_same_way():
 @needs_numba
 def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
-    assert full == {"dynamics": "numba", "communicate": "numba", "observe": "numba"}
+    assert full == {"dynamics": "numba", "communicate": "numba", "score": "numba", "observe": "numba"}
     for stage, option in (("dynamics", dict(vehicle="remus100_finned")),
                           ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
         backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends

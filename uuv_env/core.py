@@ -125,6 +125,11 @@ class Core:
         if fast:
             from .kernels.channel import KernelChannel
             from .kernels.dynamics import KernelPlant
+        self._update_metrics = update_metrics
+        if "score" in fast:
+            from .kernels.metrics import update_metrics as kernel_metrics
+
+            self._update_metrics = kernel_metrics
         self.plant = (KernelPlant if "dynamics" in fast else Plant)(config, self.num_envs)
         self.channel = (KernelChannel if "communicate" in fast else AcousticChannel)(config, self.num_envs)
         self.static_adjacency, self.pinning = self.channel.static_adjacency, self.channel.pinning
@@ -313,8 +318,8 @@ class Core:
         """Update the episode metrics; the reward (B, N) and its terms by name."""
         st = self.state
         t = self.time(st)
-        step = update_metrics(st.metrics, self.config, prev_xy, kin, dist, self.obstacles, t,
-                              kin.reference)
+        step = self._update_metrics(st.metrics, self.config, prev_xy, kin, dist, self.obstacles, t,
+                                    kin.reference)
         return self.reward(RewardContext(self.config, kin, st.last_action, step, st.metrics, t))
 
     def observe(self, kin: Kinematics | None = None) -> np.ndarray:

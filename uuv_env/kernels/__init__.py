@@ -9,6 +9,8 @@ replaced by a fused loop that performs the same floating-point operations in the
   current model; the finned vehicle keeps the numpy plant);
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
   and topology, i.i.d. packet loss; the link layer of ``uuv_env/link.py`` keeps numpy);
+- ``score``: the episode metrics, :func:`uuv_env.kernels.metrics.update_metrics` (the reward
+  terms that read them stay numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
   reference access, navigation drift, ranging noise, ``max_neighbours``, ``obs_slot_offset``,
   charted obstacles; the sonar keeps numpy).
@@ -27,7 +29,7 @@ __all__ = ["BACKENDS", "available", "resolve_backend", "plan"]
 #: Values of ``EnvConfig.backend``.
 BACKENDS = ("numpy", "numba", "auto")
 #: Core stages that have a kernel.
-KERNEL_STAGES = ("dynamics", "communicate", "observe")
+KERNEL_STAGES = ("dynamics", "communicate", "score", "observe")
 
 
 def available() -> bool:
@@ -60,5 +62,6 @@ def plan(config) -> dict[str, str]:
 
     covered = {"dynamics": not config.finned,
                "communicate": not link.active(config),
+               "score": config.num_vehicles <= 512,
                "observe": supports(config) and complex_rounding() is not None}
     return {k: "numba" if ok else "numpy" for k, ok in covered.items()}
