@@ -100,6 +100,16 @@ def _nearest(b, i, kx, ky, held, hist, stale, link, step, ring, k, senders, dist
     return count
 
 
+@inline
+def _clip(val, lo, hi):
+    """numpy's ``fmax(fmin(val, hi), lo)``: NaN becomes the upper bound."""
+    if not val <= hi:
+        val = hi
+    if val < lo:
+        val = lo
+    return val
+
+
 @jit
 def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link, step, ring,
            obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob,
@@ -118,6 +128,9 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
     order = np.empty(max(n_ob, 1), np.int64)
     surf = np.empty(max(n_ob, 1), np.float64)
     n_obstacles = obstacles.shape[0]
+    width = obs.shape[2]
+    flat = obs.reshape(-1)
+    msg = np.empty(m2, np.float32)
     for b in range(nbv):
         for i in range(n):
             _own(obs, b, i, ku, kv, kr, kc, ks, kex, key, kevx, kevy, svel, sacc, drift, access, pinning,
@@ -131,42 +144,50 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
                 count = k
                 for q in range(k):
                     senders[q] = q if q < i else q + 1
+            base = (b * n + i) * width
             for q in range(k):
                 at = nb_start + q * nb_size
                 if q >= count:
                     for f in range(nb_size):
-                        obs[b, i, at + f] = 0.0
+                        flat[base + at + f] = _clip(np.float32(0.0), low[at + f], high[at + f])
                     continue
                 j = senders[q]
                 h = np.int64(held[b, i, j])
-                old = h <= np.int64(step[b]) - ring
-                for f in range(m2):
-                    obs[b, i, at + f] = stale[b, i, j, f] if old else hist[b, h & mask, j, f]
-                obs[b, i, at] -= x32
-                obs[b, i, at + 1] -= y32
-                obs[b, i, at + 2] -= vx32
-                obs[b, i, at + 3] -= vy32
+                if h <= np.int64(step[b]) - ring:
+                    for f in range(m2):
+                        msg[f] = stale[b, i, j, f]
+                else:
+                    hb = h & mask
+                    for f in range(m2):
+                        msg[f] = hist[b, hb, j, f]
+                msg[0] -= x32
+                msg[1] -= y32
+                msg[2] -= vx32
+                msg[3] -= vy32
                 if ranging:
                     blk = j if j < i else j - 1
-                    obs[b, i, at] += noise_x[b, i, blk]
-                    obs[b, i, at + 1] += noise_y[b, i, blk]
+                    msg[0] += noise_x[b, i, blk]
+                    msg[1] += noise_y[b, i, blk]
                 if body:
                     for p in range(5):
-                        re, im = cmul(obs[b, i, at + 2 * p], obs[b, i, at + 2 * p + 1], c32, ms32, fused)
-                        obs[b, i, at + 2 * p] = re
-                        obs[b, i, at + 2 * p + 1] = im
-                obs[b, i, at + m2] = np.float32(np.int64(step[b]) - h) * cp
-                obs[b, i, at + m2 + 1] = np.float32(link[b, i, j])
+                        msg[2 * p], msg[2 * p + 1] = cmul(msg[2 * p], msg[2 * p + 1], c32, ms32, fused)
+                for f in range(m2):
+                    flat[base + at + f] = _clip(msg[f], low[at + f], high[at + f])
+                o = at + m2
+                flat[base + o] = _clip(np.float32(np.int64(step[b]) - h) * cp, low[o], high[o])
+                flat[base + o + 1] = _clip(np.float32(link[b, i, j]), low[o + 1], high[o + 1])
                 if with_offset:
                     ore = (kx[b, j] - kex[b, j]) - (kx[b, i] - kex[b, i])
                     oim = (ky[b, j] - key[b, j]) - (ky[b, i] - key[b, i])
                     if body:
                         ore, oim = cmul(ore, oim, kc[b, i], -ks[b, i], fused)
-                    obs[b, i, at + offset_at] = np.float32(ore)
-                    obs[b, i, at + offset_at + 1] = np.float32(oim)
+                    o = at + offset_at
+                    flat[base + o] = _clip(np.float32(ore), low[o], high[o])
+                    flat[base + o + 1] = _clip(np.float32(oim), low[o + 1], high[o + 1])
                 if nearest:
-                    obs[b, i, at + id_at] = np.float32(j / (n - 1))
-                    obs[b, i, at + id_at + 1] = 1.0
+                    o = at + id_at
+                    flat[base + o] = _clip(np.float32(j / (n - 1)), low[o], high[o])
+                    flat[base + o + 1] = _clip(np.float32(1.0), low[o + 1], high[o + 1])
             if n_ob:
                 px, py = kx[b, i], ky[b, i]
                 if navigating:
@@ -200,14 +221,10 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
                     obs[b, i, at + 1] = np.float32(oy)
                     obs[b, i, at + 2] = np.float32(obstacles[o, 2])
                     obs[b, i, at + 3] = 1.0
-            for f in range(obs.shape[2]):  # fmin then fmax: NaN becomes the upper bound
-                val = obs[b, i, f]
-                if not val <= high[f]:
-                    val = high[f]
-                if val < low[f]:
-                    val = low[f]
-                obs[b, i, f] = val
-
+            for f in range(nb_start):  # the own block (the neighbours are clipped as written)
+                flat[base + f] = _clip(flat[base + f], low[f], high[f])
+            for f in range(ob_start, width):
+                flat[base + f] = _clip(flat[base + f], low[f], high[f])
 
 def _by_env(channel) -> np.ndarray:
     """The channel's ring as (B, H, N, M): the kernel channel's own array, else a view."""
