@@ -113,7 +113,8 @@ def test_a_blow_up_ends_the_same_way():
 @needs_numba
 def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
-    assert full == {"dynamics": "numba", "communicate": "numba", "score": "numba", "observe": "numba"}
+    assert set(full) == {"dynamics", "kinematics", "communicate", "score", "observe"}
+    assert set(full.values()) == {"numba"}
     for stage, option in (("dynamics", dict(vehicle="remus100_finned")),
                           ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
         backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends

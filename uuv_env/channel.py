@@ -135,6 +135,10 @@ class AcousticChannel:
             dist = np.hypot(xb[:, :, None] - xb[:, None, :], yb[:, :, None] - yb[:, None, :])
             self.link[[b]] = comms.range_adjacency(self.static_adjacency, dist, self.config.comm_range)
 
+    def send(self, step: np.ndarray, kin: Kinematics, drift: np.ndarray | None = None) -> None:
+        """Every vehicle broadcasts its message (``pack(kin, drift)``) at ``step`` (B,)."""
+        self.broadcast(step, self.pack(kin, drift))
+
     def broadcast(self, step: np.ndarray, message: np.ndarray) -> None:
         """Every vehicle sends ``message`` (B, N, M) at ``step`` (B,)."""
         self.history[step & self._ring_mask, np.arange(self.num_envs)] = message

@@ -125,7 +125,11 @@ class Core:
         if fast:
             from .kernels.channel import KernelChannel
             from .kernels.dynamics import KernelPlant
-        self._update_metrics = update_metrics
+        self._update_metrics, self._kinematics = update_metrics, Kinematics.from_state
+        if "kinematics" in fast:
+            from .kernels.kinematics import kinematics as kernel_kinematics
+
+            self._kinematics = kernel_kinematics
         if "score" in fast:
             from .kernels.metrics import update_metrics as kernel_metrics
 
@@ -302,13 +306,13 @@ class Core:
         st = self.state
         t = self.time(st)
         cur = self.plant.ground_current(st.current_phase, t)
-        return Kinematics.from_state(st.phys, self.scenario.reference(t), st.delta, cur)
+        return self._kinematics(st.phys, self.scenario.reference(t), st.delta, cur)
 
     def communicate(self, kin: Kinematics) -> np.ndarray:
         """Broadcast this step's messages and deliver what arrives; returns the distances
         (B, N, N) between the vehicles."""
         st = self.state
-        self.channel.broadcast(st.step, self.channel.pack(kin, st.drift))
+        self.channel.send(st.step, kin, st.drift)
         dist = self.channel.distances(kin)
         self.channel.deliver(st.step, st.comm_key, st.episode, dist)
         return dist

@@ -7,8 +7,11 @@ replaced by a fused loop that performs the same floating-point operations in the
 
 - ``dynamics``: :class:`uuv_env.kernels.dynamics.KernelPlant` (both action modes, every
   current model; the finned vehicle keeps the numpy plant);
+- ``kinematics``: :func:`uuv_env.kernels.kinematics.kinematics` (slots, velocities and slot
+  errors; the reference sample, B values, stays numpy);
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
-  and topology, i.i.d. packet loss; the link layer of ``uuv_env/link.py`` keeps numpy);
+  and topology, i.i.d. packet loss, the message written straight into the ring; the link
+  layer of ``uuv_env/link.py`` keeps numpy);
 - ``score``: the episode metrics, :func:`uuv_env.kernels.metrics.update_metrics` (the reward
   terms that read them stay numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
@@ -29,7 +32,7 @@ __all__ = ["BACKENDS", "available", "resolve_backend", "plan"]
 #: Values of ``EnvConfig.backend``.
 BACKENDS = ("numpy", "numba", "auto")
 #: Core stages that have a kernel.
-KERNEL_STAGES = ("dynamics", "communicate", "score", "observe")
+KERNEL_STAGES = ("dynamics", "kinematics", "communicate", "score", "observe")
 
 
 def available() -> bool:
@@ -58,10 +61,11 @@ def plan(config) -> dict[str, str]:
     if resolve_backend(config.backend) == "numpy":
         return dict.fromkeys(KERNEL_STAGES, "numpy")
     from .observe import supports
-    from .probe import complex_rounding
+    from .probe import complex_rounding, libm_matches
 
-    covered = {"dynamics": not config.finned,
+    libm = libm_matches()
+    covered = {"dynamics": not config.finned and libm, "kinematics": libm,
                "communicate": not link.active(config),
-               "score": config.num_vehicles <= 512,
-               "observe": supports(config) and complex_rounding() is not None}
+               "score": config.num_vehicles <= 512 and libm,
+               "observe": supports(config) and complex_rounding() is not None and libm}
     return {k: "numba" if ok else "numpy" for k, ok in covered.items()}

@@ -1,12 +1,15 @@
-"""Complex multiplication on (re, im) pairs, rounded like numpy (:mod:`uuv_env.kernels.probe`)."""
+"""Complex multiplication on (re, im) pairs, rounded like numpy, and the C library's ``cos``,
+``sin``, ``hypot`` as the kernels call them (:mod:`uuv_env.kernels.probe`)."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from ._jit import fma, inline, jit
 
-__all__ = ["cmul", "cmul_arrays"]
+__all__ = ["cmul", "cmul_arrays", "libm_arrays"]
 
 
 @inline
@@ -29,3 +32,16 @@ def cmul_arrays(ar: np.ndarray, ai: np.ndarray, br: np.ndarray, bi: np.ndarray,
     re, im = np.empty_like(ar), np.empty_like(ar)
     _cmul_loop(ar, ai, br, bi, bool(fused), re, im)
     return re, im
+
+
+@jit
+def _libm_loop(x, y, c, s, h):
+    for k in range(x.size):
+        c[k], s[k], h[k] = math.cos(x[k]), math.sin(x[k]), math.hypot(x[k], y[k])
+
+
+def libm_arrays(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``cos(x)``, ``sin(x)``, ``hypot(x, y)`` as the kernels compute them (for the probe)."""
+    c, s, h = np.empty_like(x), np.empty_like(x), np.empty_like(x)
+    _libm_loop(x, y, c, s, h)
+    return c, s, h

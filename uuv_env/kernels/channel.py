@@ -15,9 +15,10 @@ import math
 
 import numpy as np
 
-from ..channel import AcousticChannel
+from ..channel import MESSAGE_FIELDS, AcousticChannel
 from ..comms import _PURPOSE_DELAY_LOSS
 from ._jit import inline, jit
+from .kinematics import pack_and_broadcast
 
 __all__ = ["KernelChannel", "distances"]
 
@@ -118,6 +119,10 @@ class KernelChannel(AcousticChannel):
         # that the numpy methods index.
         self.history_by_env = np.zeros((num_envs, self.ring) + self.history.shape[2:], self.history.dtype)
         self.history = self.history_by_env.transpose(1, 0, 2, 3)
+        if MESSAGE_FIELDS != ("x", "y", "vx", "vy", "ex", "ey", "evx", "evy", "cos_psi", "sin_psi", "r",
+                              "pinned"):
+            raise AssertionError("the message format no longer matches the kernels")
+        self._no_drift = np.zeros((num_envs, self.n, 2))
 
     def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,
                 dist: np.ndarray) -> None:
@@ -128,6 +133,10 @@ class KernelChannel(AcousticChannel):
                  float(cfg.delay_jitter), float(cfg.acoustic_max_range), float(cfg.sound_speed),
                  int(self._const_d), float(cfg.packet_loss), self._draw, self._range,
                  float(cfg.comm_range), int(self.ring), self.history_by_env, self.stale)
+
+    def send(self, step: np.ndarray, kin, drift: np.ndarray | None = None) -> None:
+        """As :meth:`uuv_env.channel.AcousticChannel.send`, one fused loop into the ring."""
+        pack_and_broadcast(self, step, kin, self._no_drift if drift is None else drift)
 
     def distances(self, kin) -> np.ndarray:
         """As :meth:`uuv_env.kinematics.Kinematics.distances`, one fused loop."""

@@ -5,7 +5,8 @@ multiply-adds (x86-64 with AVX2/AVX-512, for example), ``re = fma(ar, br, -(ai b
 ``im = fma(ar, bi, ai br)``; on other builds the plain ``ar br - ai bi`` and ``ar bi + ai br``.
 The observation kernel reproduces either, chosen here by multiplying a fixed set of numbers with
 numpy and comparing bit for bit. If neither formula reproduces numpy, :func:`complex_rounding`
-returns None and the observation stage keeps its numpy implementation.
+returns None and the observation stage keeps its numpy implementation. :func:`libm_matches`
+checks the same for ``cos``, ``sin`` and ``hypot``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from functools import cache
 
 import numpy as np
 
-__all__ = ["complex_rounding"]
+__all__ = ["complex_rounding", "libm_matches"]
 
 
 def _samples(dtype) -> tuple[np.ndarray, np.ndarray]:
@@ -44,3 +45,18 @@ def complex_rounding() -> str | None:
                           and np.array_equal(im.view(np.uint8), want.imag.copy().view(np.uint8)))
             found.add("fused" if ok[0] else "plain" if ok[1] else None)
     return found.pop() if len(found) == 1 else None
+
+
+@cache
+def libm_matches() -> bool:
+    """Whether numpy's float64 ``cos``, ``sin`` and ``hypot`` give the kernels' results (the C
+    library's) on a fixed sample of angles and lengths; where they do not (a numpy build with
+    its own vectorised versions), the stages that use them keep numpy."""
+    from ._complex import libm_arrays
+
+    rng = np.random.default_rng(2024)
+    x = np.concatenate([rng.normal(0.0, 3.0, 4096), rng.uniform(-1e4, 1e4, 1024), [0.0, -0.0, 1e-300]])
+    y = rng.normal(0.0, 50.0, x.size)
+    c, s, h = libm_arrays(x, y)
+    return all(np.array_equal(a.view(np.uint64), b.view(np.uint64))
+               for a, b in ((c, np.cos(x)), (s, np.sin(x)), (h, np.hypot(x, y))))
