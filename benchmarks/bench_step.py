@@ -8,9 +8,13 @@ Writes ``benchmarks/results/bench_step.json``. Run: ``python benchmarks/bench_st
 every neighbour observed and with ``max_neighbours=8``, at fixed B * N; env-steps/s,
 vehicle-steps/s, memory per environment), written to ``bench_step_scaling.json``.
 
+``--backend numba``: the core and the PettingZoo env on the numba kernels (the ``fast`` extra),
+written to ``bench_step_numba.json``.
+
 ``--peers``: interleaved same-run ratios against MPE2 and VMAS (``benchmarks/peers.py``; needs
 ``pip install torch vmas mpe2`` in a separate venv, see there), written to
-``bench_step_peers.json``. Only ratios measured in one run are comparable on a shared machine.
+``bench_step_peers.json``; ``--backends numpy,numba`` measures both backends in the same run.
+Only ratios measured in one run are comparable on a shared machine.
 """
 
 from __future__ import annotations
@@ -36,8 +40,8 @@ SETTINGS = dict(delay="uniform", delay_time=0.5, packet_loss=0.1, max_cycles=100
 SIZES = (1, 16, 256, 4096)
 
 
-def bench_pettingzoo(min_time: float) -> float:
-    env = make_env("keep-v0", **SETTINGS)
+def bench_pettingzoo(min_time: float, backend: str = "numpy") -> float:
+    env = make_env("keep-v0", **SETTINGS, backend=backend)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [{a: rng.uniform(-1, 1, 2).astype(np.float32) for a in env.possible_agents}
@@ -46,8 +50,8 @@ def bench_pettingzoo(min_time: float) -> float:
     return best_rate(one, 1.0, min_time)
 
 
-def bench_core(b: int, min_time: float) -> tuple[float, Core]:
-    core = Core(make_config("keep-v0", **SETTINGS), num_envs=b)
+def bench_core(b: int, min_time: float, backend: str = "numpy") -> tuple[float, Core]:
+    core = Core(make_config("keep-v0", **SETTINGS, backend=backend), num_envs=b)
     core.reset(seeds=0)
     rng = np.random.default_rng(0)
     acts = rng.uniform(-1, 1, (8, b, 9, 2))
@@ -104,6 +108,8 @@ def main() -> None:
     ap.add_argument("--scaling", action="store_true", help="the team-size scaling table")
     ap.add_argument("--peers", action="store_true", help="ratios against MPE2 and VMAS")
     ap.add_argument("--rounds", type=int, default=5, help="--peers: interleaved rounds")
+    ap.add_argument("--backend", default="numpy", help="EnvConfig.backend of the core and the "
+                    "PettingZoo env (in the stage breakdown only comms_receive and observations)")
     ap.add_argument("--backends", default="numpy", help="--peers: comma-separated EnvConfig.backend "
                     "values to measure, e.g. numpy,numba (numba: the 'fast' extra)")
     args = ap.parse_args()
@@ -121,13 +127,14 @@ def main() -> None:
                                   "dt": cfg.dt, "control_period": cfg.control_period,
                                   "substeps": cfg.substeps, "physics_dtype": "float64",
                                   "obs_dtype": "float32"}}
-    pz = bench_pettingzoo(min_time)
+    results["settings"]["backend"] = args.backend
+    pz = bench_pettingzoo(min_time, args.backend)
     print(f"PettingZoo ParallelEnv (B=1): {pz:,.0f} steps/s")
     results["pettingzoo_steps_per_s"] = pz
     rows = []
     core = None
     for b in sizes:
-        rate, core = bench_core(b, min_time)
+        rate, core = bench_core(b, min_time, args.backend)
         bare = bench_bare(b, min_time, fast=False)
         fast = bench_bare(b, min_time, fast=True)
         rows.append({"B": b, "core_env_steps_per_s": rate, "bare_rk4_env_steps_per_s": bare,
@@ -135,10 +142,11 @@ def main() -> None:
         print(f"B={b:5d}: core {rate:12,.0f} env-steps/s | bare RK4 loop {bare:12,.0f} | "
               f"fast RK4 alone {fast:12,.0f} | bare/core = {bare / rate:5.2f}x")
     results["batched"] = rows
-    results["stage_ms_at_largest_B"] = {"B": sizes[-1], **stage_breakdown(core)}
+    # comms_receive and observations run on the chosen backend; the other rows time numpy functions
+    results["stage_ms_at_largest_B"] = {"B": sizes[-1], "backend": args.backend, **stage_breakdown(core)}
     print(f"stage breakdown (ms per step at B={sizes[-1]}):")
     for k, v in results["stage_ms_at_largest_B"].items():
-        if k != "B":
+        if k not in ("B", "backend"):
             print(f"  {k:28s} {v:8.3f}")
     results["goals"] = {
         "pettingzoo_ge_4000": pz >= 4000,
@@ -146,7 +154,7 @@ def main() -> None:
         "core_within_3x_of_bare": bool(rows[-1]["bare_over_core"] <= 3.0),
     }
     if not args.quick:
-        path = write_json("bench_step", results)
+        path = write_json("bench_step" if args.backend == "numpy" else f"bench_step_{args.backend}", results)
         print(f"wrote {path}")
 
 
