@@ -45,16 +45,11 @@ def _pair(obs, b, i, at, re, im, c, s, body, fused):
 
 
 @inline
-def _own(obs, b, i, ku, kv, kr, kc, ks, kex, key, kevx, kevy, svel, sacc, drift, access, pinning,
-         navigating, restricted, body, fused):
+def _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, pinning, body, fused):
+    """``own_ex``, ``own_ey``: the slot error as the vehicle knows it (drift added, withheld
+    without reference access; :meth:`KernelObservations._own_error`)."""
     x_c, x_s = kc[b, i], ks[b, i]
-    ex, ey = kex[b, i], key[b, i]
-    if navigating:
-        ex = ex + drift[b, i, 0]
-        ey = ey + drift[b, i, 1]
-    if restricted:
-        ex = ex * access[i]
-        ey = ey * access[i]
+    ex, ey = own_ex[b, i], own_ey[b, i]
     obs[b, i, 0] = np.float32(x_c)
     obs[b, i, 1] = np.float32(x_s)
     _pair(obs, b, i, 2, ex, ey, x_c, x_s, body, fused)
@@ -111,14 +106,15 @@ def _clip(val, lo, hi):
 
 
 @jit
-def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link, step, ring,
+def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
            obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob,
            noise_x, noise_y):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N));
-    ``flags``: navigating, restricted, body, fused, nearest, slot_offset, ranging noise;
+    ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: navigating, restricted,
+    body, fused, nearest, slot_offset, ranging noise;
     ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block."""
-    navigating, restricted, body, fused, nearest, with_offset, ranging = (
-        flags[0], flags[1], flags[2], flags[3], flags[4], flags[5], flags[6])
+    navigating, body, fused, nearest, with_offset, ranging = (  # flags[1] is used by _own_error
+        flags[0], flags[2], flags[3], flags[4], flags[5], flags[6])
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
     near_d2 = np.empty(max(k, 1), np.float32)
     nbv, n = held.shape[0], held.shape[1]
@@ -133,8 +129,7 @@ def _build(obs, kin, svel, sacc, drift, access, pinning, held, hist, stale, link
     msg = np.empty(m2, np.float32)
     for b in range(nbv):
         for i in range(n):
-            _own(obs, b, i, ku, kv, kr, kc, ks, kex, key, kevx, kevy, svel, sacc, drift, access, pinning,
-                 navigating, restricted, body, fused)
+            _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, pinning, body, fused)
             c32, ms32 = np.float32(kc[b, i]), np.float32(-ks[b, i])
             x32, y32 = np.float32(kx[b, i]), np.float32(ky[b, i])
             vx32, vy32 = np.float32(kvx[b, i]), np.float32(kvy[b, i])
@@ -268,6 +263,16 @@ class KernelObservations(ObservationBuilder):
         self._obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
         self._cp = np.float32(config.control_period)
 
+    def _own_error(self, kin, drift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The own slot error (B, N) x and y with the numpy path's operations: plus the drift
+        when navigating, times the reference access when it is restricted."""
+        ex, ey = kin.ex, kin.ey
+        if self._navigating:
+            ex, ey = ex + drift[..., 0], ey + drift[..., 1]
+        if self._restricted:
+            ex, ey = ex * self._access[None, :], ey * self._access[None, :]
+        return np.ascontiguousarray(ex, dtype=np.float64), np.ascontiguousarray(ey, dtype=np.float64)
+
     def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
               episode: np.ndarray) -> np.ndarray:
         """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop."""
@@ -281,10 +286,11 @@ class KernelObservations(ObservationBuilder):
             nx, ny = navigation.ranging_noise(comm_key, episode, offdiag(channel.held),
                                               self.config.ranging_noise)
             nx, ny = nx.astype(f32), ny.astype(f32)
-        _build(obs, cols, np.ascontiguousarray(kin.svel, dtype=np.float64),
-               np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._access,
-               self._pinning, channel.held, _by_env(channel).view(f32), channel.stale.view(f32),
-               channel.link, step, int(channel.ring), self._obstacles, self.low, self.high,
-               self._flags, self._cp, lay.neighbour_start, lay.neighbour_size, lay.num_neighbours,
-               self._offset_at, self._id_at, lay.obstacle_start, lay.num_obstacles, nx, ny)
+        own_ex, own_ey = self._own_error(kin, drift)
+        _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(kin.svel, dtype=np.float64),
+               np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._pinning, channel.held,
+               _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
+               int(channel.ring), self._obstacles, self.low, self.high, self._flags, self._cp,
+               lay.neighbour_start, lay.neighbour_size, lay.num_neighbours, self._offset_at,
+               self._id_at, lay.obstacle_start, lay.num_obstacles, nx, ny)
         return obs
