@@ -86,7 +86,7 @@ def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth
                         if jitter > 0.0:
                             seconds = seconds + u_delay * jitter
                     d = min(np.int64(np.int32(math.ceil(seconds / cp - 1e-9))), depth - 1)
-                delivered = link[b, i, j] > 0
+                delivered = (link[b, i, j] if ranged else static[i, j]) > 0
                 if loss > 0:
                     delivered = delivered and u_loss >= loss
                 cand = st - d
