@@ -12,7 +12,8 @@
 Every round measures each pair back to back, so a load change on a shared machine hits both
 sides of a ratio alike; the reported ratio is the median over rounds. The peers are optional
 and heavy (torch): install them in their own venv, e.g. ``python -m venv venv-peers &&
-venv-peers/bin/pip install torch vmas mpe2 scipy matplotlib`` and run
+venv-peers/bin/pip install torch vmas mpe2 scipy matplotlib numba`` (numba for
+``--backends numpy,numba``) and run
 ``PYTHONPATH=. venv-peers/bin/python benchmarks/bench_step.py --peers`` from the repository root.
 """
 
