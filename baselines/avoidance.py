@@ -99,6 +99,12 @@ class ObstacleAvoidance:
         damping: gain (1/s) on the approach speed towards an obstacle or a vehicle.
         max_accel: saturation of each safety field (m/s^2).
         hull_radius: half the hull length (m), subtracted from obstacle distances.
+        side: which side of an obstacle the target passes on: ``"vehicle"`` the side the
+            vehicle is on (self-consistent while it passes); ``"slot"`` the side its slot is on,
+            until the vehicle has come within ``radius + clearance`` of the obstacle along the
+            track, then the vehicle's side. A vehicle far from its slot when the sonar first
+            shows the obstacle (a slow link: the re-ordering is still under way) otherwise
+            commits to the far side and sails round the outside.
     """
 
     clearance: float = 3.0
@@ -112,6 +118,11 @@ class ObstacleAvoidance:
     damping: float = 0.3
     max_accel: float = 0.25
     hull_radius: float = 0.8
+    side: str = "vehicle"
+
+    def __post_init__(self) -> None:
+        if self.side not in ("vehicle", "slot"):
+            raise ValueError(f"side={self.side!r}: expected 'vehicle' or 'slot'")
 
     def target_shift(self, w: WorldObservation) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Shift of the tracked target (B, N, 2) m, its rate (m/s) and acceleration (m/s^2)."""
@@ -129,6 +140,10 @@ class ObstacleAvoidance:
         y_vehicle = -_dot(w.ob_position, nh)
         side = np.where(y_vehicle >= 0.0, 1.0, -1.0)
         radius = w.ob_radius + self.clearance
+        if self.side == "slot":
+            x_vehicle = -_dot(w.ob_position, th)
+            before = x_vehicle < -radius
+            side = np.where(before, np.where(y >= 0.0, 1.0, -1.0), side)
         c, dc, ddc = clearance_profile(x, np.maximum(radius, 1e-6), self.reach)
         # deficit z = c - s y; the shift is a smooth max(0, z) so that it starts without a kink
         z = c - side * y
@@ -182,13 +197,15 @@ def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs
     two messages of a sender (``baselines.slow_link.schedule_interval``) exceeds the tuned
     gains' delay margin, the consensus cannot be stable and the policy is
     :class:`baselines.slow_link.SlowLinkConsensus` (leaders-only pinning with dead reckoning)
-    with the same gains."""
+    with the same gains. Under a scheduled link the default avoidance passes obstacles on the
+    side of the slot (``ObstacleAvoidance(side="slot")``), elsewhere on the vehicle's side."""
     from .consensus import ConsensusPolicy, delay_margin
     from .slow_link import SlowLinkConsensus, schedule_interval
     from uuv_env import comms
 
-    avoidance = avoidance or ObstacleAvoidance()
-    if config.medium_access != "broadcast" or config.message_period is not None:
+    slow = config.medium_access != "broadcast" or config.message_period is not None
+    avoidance = avoidance or ObstacleAvoidance(side="slot" if slow else "vehicle")
+    if slow:
         base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
         gains = {**base, **kwargs}
         n = config.num_vehicles
@@ -198,4 +215,5 @@ def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs
         if schedule_interval(config) > margin:
             return SlowLinkConsensus(config, **{**gains, "avoidance": avoidance})
     kwargs.pop("separation_age", None)  # SlowLinkConsensus only
+    kwargs.pop("approach_error", None)
     return ConsensusPolicy.tuned(config, avoidance=avoidance, **kwargs)

@@ -16,15 +16,29 @@ while slots move at constant velocity). :class:`SlowLinkConsensus` therefore
   change (a reform event moves every slot; an older message's error refers to the old slots).
   Until a fresh leader message arrives a follower has no estimate of its error and holds its
   slot velocity: **dead reckoning** between updates (its own error rate is measured);
-- keeps the obstacle avoidance, and feeds the separation field only with messages at most
-  ``separation_age`` seconds old (a 30 s old position predicted with the velocity of its send
-  time puts phantom vehicles in the way: on obstacle-real-v1 with the default hull that gave
-  5-9 m formation errors in the column instead of 0.2-2 m).
+- saturates the tracked error at ``approach_error`` (2.5 m), so a vehicle closes on its slot
+  at no more than 0.56 m/s relative to the formation: without it, vehicles 20-30 m from a new
+  slot ran at the 2.5 m/s speed limit past others whose positions they had not heard for 20 s;
+- passes obstacles on the side of its slot (``ObstacleAvoidance(side="slot")``): a vehicle still
+  re-ordering when the sonar first shows an obstacle otherwise commits to the side it happens
+  to be on and sails round the outside of it, 30 m from its slot;
+- keeps the separation field, fed only with messages at most ``separation_age`` seconds old (a
+  30 s old position predicted with the velocity of its send time puts phantom vehicles in the
+  way: on obstacle-real-v1 with the default hull that gave 5-9 m formation errors in the column
+  instead of 0.2-2 m; carrying each message to now in the moving formation instead gave more
+  contacts, 5-7 in 20 episodes, than ignoring old ones).
 
-Measured on obstacle-real-v1 (the ``link_measure`` module's figures, seeds 0-2): the column
-forms but vehicle-vehicle contacts remain while the vehicles re-order without fresh positions of
-each other, and the formation has not re-formed by the end of the episode; the policy is a
-baseline for the slow link, not a solution.
+Delay against margin: the tuned gains' consensus margin is 0.34 s (leaders pinned), the TDMA
+frame 34.2 s, and the env's effective delay (``baselines.consensus.effective_delay``: the age
+at delivery, 4.8 s, plus half a period) 4.85 s, so no gain makes the coupled law stable. The
+pinning law has no delayed term in its loop: the own state is current, and the estimate of the
+own error from a leader's message is exact in straight motion whatever the age.
+
+Measured on obstacle-real-v1 (20 seeds, ``tests/test_v1_baselines.py`` runs 6): 20/20 formed, the
+final re-formation in 44 s on average, 2 contacts in the 20 episodes (a pair crossing while the
+single file forms, 17 s after the last message of each other; a vehicle passing the leader in
+the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture read
+in today's formation frame: ``uuv_env/events.py``) 0 of 3 formed with 15 contacts.
 """
 
 from __future__ import annotations
@@ -37,7 +51,14 @@ from .consensus import ConsensusPolicy
 from .information import fill_relative
 from .policies import decode_world
 
-__all__ = ["SlowLinkConsensus", "schedule_interval"]
+__all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR"]
+
+#: Saturation (m) of the tracked slot error: 2.5 m gives a closing speed of 0.56 m/s with the
+#: tuned gains (gamma 1.5, pinning 0.5). From a sweep on obstacle-real-v1 (20 seeds, side="slot"
+#: avoidance): no saturation 10/10 formed with 1-6 contacts per episode (10 seeds), 1.0 m 8/20
+#: formed (the single file is not formed before the gap), 1.5 m 17/20, 2.0 m, 2.5 m and 3.0 m
+#: 20/20 with 2, 2 and 4 contacts in the 20 episodes.
+APPROACH_ERROR = 2.5
 
 _FAR = 1e4  # m: where a neighbour whose message is too old is put for the separation field
 
@@ -56,14 +77,36 @@ def schedule_interval(config) -> float:
 
 class SlowLinkConsensus(ConsensusPolicy):
     """Leaders-only pinning with dead reckoning (module docstring); arguments as
-    :class:`baselines.consensus.ConsensusPolicy` (``coupling`` is forced to 0)."""
+    :class:`baselines.consensus.ConsensusPolicy` (``coupling`` is forced to 0), plus:
 
-    def __init__(self, config, separation_age: float | None = 4.0, **kwargs) -> None:
+    Args:
+        separation_age: messages older than this (s) do not feed the separation field; None
+            = every message does (its position carried to now with its velocity).
+        approach_error: saturation (m) of the tracked slot error in the pinning and damping
+            terms, so that the steady approach speed towards the slot is at most
+            ``approach_speed`` (see :meth:`approach_speed`); None = no saturation.
+    """
+
+    def __init__(self, config, separation_age: float | None = 4.0,
+                 approach_error: float | None = APPROACH_ERROR, **kwargs) -> None:
         kwargs.update(coupling=0.0, variant="current", warn=False)
         super().__init__(config, **kwargs)
+        if approach_error is not None and not approach_error > 0:
+            raise ValueError(f"approach_error={approach_error!r}: expected None or a positive "
+                             "slot error (m)")
         self.separation_age = separation_age
+        self.approach_error = approach_error
         self._offset: np.ndarray | None = None  # last design seen (B, N, N-1, 2)
         self._since: np.ndarray | None = None  # (B, N) s since the design last changed
+
+    @property
+    def approach_speed(self) -> float:
+        """Steady closing speed (m/s) on the slot under the saturated pinning law: with
+        ``e' = -beta e_sat / (gamma (1 + beta))`` at the saturation (inf without one)."""
+        if self.approach_error is None:
+            return float("inf")
+        b, g = self.pinning_gain, self.gamma
+        return b * self.approach_error / (g * (1.0 + b))
 
     def reset(self, seed=None, mask: np.ndarray | None = None) -> None:
         super().reset(seed, mask)
@@ -72,6 +115,13 @@ class SlowLinkConsensus(ConsensusPolicy):
         else:
             self._since[np.asarray(mask, bool)] = np.inf
             self._offset[np.asarray(mask, bool)] = np.nan
+
+    def feedback(self, w, eh: np.ndarray, ehd: np.ndarray) -> np.ndarray:
+        """The pinning law on the error saturated at ``approach_error`` (its norm)."""
+        if self.approach_error is not None:
+            norm = np.sqrt(np.sum(eh * eh, axis=-1, keepdims=True))
+            eh = eh * np.minimum(1.0, self.approach_error / np.maximum(norm, 1e-12))
+        return super().feedback(w, eh, ehd)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         w = decode_world(obs, self.layout, self.config.obs_frame,

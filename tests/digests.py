@@ -43,6 +43,7 @@ V1_CASES: dict[str, tuple[str, dict]] = {
     "obstacle-v1/default": ("obstacle-v1", {}),
     "obstacle-v1/accel": ("obstacle-v1", dict(action_mode="accel", accel_max=0.1, topology="range",
                                               comm_range=60.0, delay="acoustic")),
+    "obstacle-real-v1/default": ("obstacle-real-v1", {}),
 }
 
 

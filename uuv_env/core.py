@@ -275,7 +275,9 @@ class Core:
 
     def fire_events(self) -> None:
         """Reform events due now: new target slots from the leader's delayed picture."""
-        self.reform_events.apply(self.state, self.time(), self.known, self._planner_rngs)
+        sent = self.channel.held if self.channel.link_layer is not None else None
+        self.reform_events.apply(self.state, self.time(), self.known, self._planner_rngs, sent,
+                                 self.config.control_period)
 
     def kinematics(self) -> Kinematics:
         """The :class:`Kinematics` of the whole batch now."""

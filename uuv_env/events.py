@@ -4,6 +4,16 @@ A scenario either lists :class:`uuv_env.scenarios.Event` objects (timed or state
 switching to another formation) or gives plain ``reform_times`` (the same formation, replanned
 at those times). Either way the planner works from the leader's picture: its own position now
 and the others' positions from its latest, delayed messages (docs/environment.md).
+
+Under a scheduled link (the link layer of ``uuv_env/link.py``: TDMA, ALOHA, a broadcast
+``message_period``) a held message is up to a frame old, tens of seconds, and the senders' ages
+differ. The scenario events then place every sender where its message puts it *in the formation
+frame at the message's send time*, carried to now with the reference (the sender is taken to hold
+its place in the moving formation): a 34 s old position read in today's formation frame would
+put a vehicle 40 m behind where it sails, scramble the assignment and delay a state-based event
+by a frame. Without the link layer (ideal broadcast, delays of a few control periods) the
+picture is the positions as received, read in the formation frame now (the v1 convention,
+pinned by ``tests/data/v1_digests.json``).
 """
 
 from __future__ import annotations
@@ -32,9 +42,13 @@ class ReformEvents:
         self._reform_times = np.array(scenario.reform_times, dtype=float)
 
     def apply(self, st, t: np.ndarray, known: Callable[[], np.ndarray],
-              planner_rngs: Sequence[np.random.Generator]) -> None:
+              planner_rngs: Sequence[np.random.Generator], sent: np.ndarray | None = None,
+              control_period: float = 0.1) -> None:
         """Fire the events due at times ``t`` (B,) and update the slots in the core state
-        ``st`` in place. ``known()`` returns the messages each vehicle holds (B, N, N, 12)."""
+        ``st`` in place. ``known()`` returns the messages each vehicle holds (B, N, N, 12);
+        ``sent`` (B, N, N) the send step of each held message, given under a scheduled link
+        (module docstring), else None; ``control_period`` (s) converts it to time."""
+        self._sent, self._period = sent, float(control_period)
         if self._events:
             self._scenario_events(st, t, known, planner_rngs)
         else:
@@ -66,8 +80,23 @@ class ReformEvents:
         """Positions (E, N, 2), world, of every vehicle as the leader knows them in ``envs``:
         its own now, the others from its latest (delayed) messages."""
         view = known()[envs, self.leader, :, :2].astype(np.float64)
+        if self._sent is not None:
+            view = self._carried(view, envs, st.step[envs] * self._period)
         view[:, self.leader] = st.phys[:2, envs, self.leader].T
         return view
+
+    def _carried(self, view: np.ndarray, envs: np.ndarray, now: np.ndarray) -> np.ndarray:
+        """Received positions (E, N, 2) moved from each message's send time to ``now`` (E,) with
+        the reference: the formation-frame position at the send time, placed in today's frame."""
+        out = np.empty_like(view)
+        for row, b in enumerate(envs):
+            sent = self._sent[b, self.leader].astype(np.float64) * self._period  # (N,)
+            then = self.scenario.reference(sent).to_formation_frame(view[row][:, None])[:, 0]  # (N, 2)
+            ref = self.scenario.reference(now[row:row + 1])
+            c, s = np.cos(ref.heading[0]), np.sin(ref.heading[0])
+            out[row, :, 0] = ref.position[0, 0] + c * then[:, 0] - s * then[:, 1]
+            out[row, :, 1] = ref.position[0, 1] + s * then[:, 0] + c * then[:, 1]
+        return out
 
     def _scenario_events(self, st, t, known, rngs) -> None:
         """``Scenario.events``: ``reassigned`` is counted against the slot each vehicle last

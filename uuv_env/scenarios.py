@@ -400,11 +400,17 @@ class ObstacleScenarioReal(ObstacleScenarioV1):
       on air plus travel) and one frame plus that old when used; a vehicle hears nothing while it
       transmits; packets are lost with the modem's range-dependent probability;
     - the vehicles are the course-stable finned REMUS 100 (actions: thrust and rudder command);
-    - obstacles are unknown until the forward sonar (50 m, 120 deg) has seen them.
+    - obstacles are unknown until the forward sonar (50 m, 120 deg) has seen them;
+    - the leader plans the re-formations from its messages carried to now in the moving
+      formation (``uuv_env/events.py``): the state-based event fires when the column is past,
+      not a frame later.
 
     Episode: 2100 steps of 0.1 s (210 s).
 
-    Version history: v1 first version.
+    Version history: v1 first version; v1, revised: the leader's reform picture is carried from
+    each message's send time (before, its 34 s old positions read in the formation frame of the
+    event time put the column up to 40 m back, fired the final event at 160 s instead of 125 s
+    and scrambled the assignment; ``tests/data/v1_digests.json`` pins the revised trajectory).
     """
 
 
