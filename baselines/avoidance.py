@@ -193,27 +193,30 @@ class ObstacleAvoidance:
 def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs):
     """The scripted formation policy: tuned consensus (``ConsensusPolicy.tuned``) + avoidance.
 
-    Under a scheduled link (TDMA, ALOHA, a broadcast ``message_period``) whose interval between
-    two messages of a sender (``baselines.slow_link.schedule_interval``) exceeds the tuned
-    gains' delay margin, the consensus cannot be stable and the policy is
+    Under the link layer (TDMA, ALOHA, a broadcast ``message_period`` or a modem's time on air)
+    whose interval between two messages of a sender (``baselines.slow_link.schedule_interval``)
+    or effective delay (``baselines.consensus.effective_delay``) exceeds the tuned gains' delay
+    margin, the consensus cannot be stable and the policy is
     :class:`baselines.slow_link.SlowLinkConsensus` (leaders-only pinning with dead reckoning)
-    with the same gains. Under a scheduled link the default avoidance passes obstacles on the
-    side of the slot (``ObstacleAvoidance(side="slot")``), elsewhere on the vehicle's side."""
-    from .consensus import ConsensusPolicy, delay_margin
-    from .slow_link import SlowLinkConsensus, schedule_interval
+    with the same gains, whose default avoidance passes obstacles on the side of the slot
+    (``ObstacleAvoidance(side="slot")``; elsewhere on the vehicle's side)."""
     from uuv_env import comms
+    from uuv_env.link import active
 
-    slow = config.medium_access != "broadcast" or config.message_period is not None
-    avoidance = avoidance or ObstacleAvoidance(side="slot" if slow else "vehicle")
-    if slow:
+    from .consensus import ConsensusPolicy, delay_margin, effective_delay
+    from .slow_link import SlowLinkConsensus, schedule_interval
+
+    if active(config):
         base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
         gains = {**base, **kwargs}
         n = config.num_vehicles
         margin = delay_margin(comms.static_adjacency(config.topology, n, config.adjacency),
                               comms.pinning_vector(config.pinned_indices, n), gains.get("gamma", 1.0),
                               gains.get("coupling", 1.0), gains.get("pinning_gain", 1.0))
-        if schedule_interval(config) > margin:
-            return SlowLinkConsensus(config, **{**gains, "avoidance": avoidance})
+        if max(schedule_interval(config), effective_delay(config)) > margin:
+            slot_side = avoidance or ObstacleAvoidance(side="slot")
+            return SlowLinkConsensus(config, **{**gains, "avoidance": slot_side})
+    avoidance = avoidance or ObstacleAvoidance()
     kwargs.pop("separation_age", None)  # SlowLinkConsensus only
     kwargs.pop("approach_error", None)
     return ConsensusPolicy.tuned(config, avoidance=avoidance, **kwargs)
