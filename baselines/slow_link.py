@@ -34,8 +34,8 @@ at delivery, 4.8 s, plus half a period) 4.85 s, so no gain makes the coupled law
 pinning law has no delayed term in its loop: the own state is current, and the estimate of the
 own error from a leader's message is exact in straight motion whatever the age.
 
-Measured on obstacle-real-v1 (20 seeds, ``tests/test_v1_baselines.py`` runs 6): 20/20 formed, the
-final re-formation in 44 s on average, 2 contacts in the 20 episodes (a pair crossing while the
+Measured on obstacle-real-v1 (seeds 0-19; ``tests/test_realism_baseline.py`` runs 0-5): 20/20
+formed, the final re-formation in 44 s on average, 2 contacts in the 20 episodes (a pair crossing while the
 single file forms, 17 s after the last message of each other; a vehicle passing the leader in
 the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture read
 in today's formation frame: ``uuv_env/events.py``) 0 of 3 formed with 15 contacts.

@@ -122,3 +122,12 @@ def test_slot_side_passage_aims_for_the_slot_side_before_the_obstacle():
     np.testing.assert_allclose(a, b)  # once beside it, the vehicle's side
     with pytest.raises(ValueError, match="side"):
         ObstacleAvoidance(side="left")
+
+
+def test_reform_events_need_the_period_with_send_steps():
+    """Catches send steps silently converted with a guessed control period."""
+    core = Core(_cfg(), 1)
+    core.reset(seeds=[0])
+    with pytest.raises(ValueError, match="control_period"):
+        core.reform_events.apply(core.state, core.time(), core.known, core._planner_rngs,
+                                 sent=core.channel.held)

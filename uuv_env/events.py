@@ -5,9 +5,9 @@ switching to another formation) or gives plain ``reform_times`` (the same format
 at those times). Either way the planner works from the leader's picture: its own position now
 and the others' positions from its latest, delayed messages (docs/environment.md).
 
-Under a scheduled link (the link layer of ``uuv_env/link.py``: TDMA, ALOHA, a broadcast
-``message_period``) a held message is up to a frame old, tens of seconds, and the senders' ages
-differ. The scenario events then place every sender where its message puts it *in the formation
+Under the link layer of ``uuv_env/link.py`` (TDMA, ALOHA, a broadcast ``message_period``, a
+modem's time on air) a held message can be a frame old, tens of seconds, and the senders' ages
+differ. The reform events then place every sender where its message puts it *in the formation
 frame at the message's send time*, carried to now with the reference (the sender is taken to hold
 its place in the moving formation): a 34 s old position read in today's formation frame would
 put a vehicle 40 m behind where it sails, scramble the assignment and delay a state-based event
@@ -40,15 +40,19 @@ class ReformEvents:
         self.n = tasks[0].num_slots
         self._events = tuple(scenario.events)
         self._reform_times = np.array(scenario.reform_times, dtype=float)
+        self._sent: np.ndarray | None = None  # send steps (B, N, N) of the held messages, this step
+        self._period: float | None = None
 
     def apply(self, st, t: np.ndarray, known: Callable[[], np.ndarray],
               planner_rngs: Sequence[np.random.Generator], sent: np.ndarray | None = None,
-              control_period: float = 0.1) -> None:
+              control_period: float | None = None) -> None:
         """Fire the events due at times ``t`` (B,) and update the slots in the core state
         ``st`` in place. ``known()`` returns the messages each vehicle holds (B, N, N, 12);
-        ``sent`` (B, N, N) the send step of each held message, given under a scheduled link
+        ``sent`` (B, N, N) the send step of each held message, given under the link layer
         (module docstring), else None; ``control_period`` (s) converts it to time."""
-        self._sent, self._period = sent, float(control_period)
+        if sent is not None and control_period is None:
+            raise ValueError("sent given without control_period: the send steps need the period (s)")
+        self._sent, self._period = sent, control_period
         if self._events:
             self._scenario_events(st, t, known, planner_rngs)
         else:
@@ -62,11 +66,11 @@ class ReformEvents:
         due = (st.reform_index < times.size) & (t >= times[nxt] - 1e-9)
         if not due.any():
             return
-        view = known()[:, self.leader, :, :2]  # gathered once for every due environment
-        for b in np.flatnonzero(due):
+        idx = np.flatnonzero(due)
+        view = self._leader_picture(st, known, idx)  # gathered once for every due environment
+        for row, b in enumerate(idx):
             # The leader plans from what it knows: its own state now, the others delayed.
-            pic = view[b].astype(np.float64)
-            pic[self.leader] = st.phys[:2, b, self.leader]
+            pic = view[row]
             sample = self.scenario.reference(t[b:b + 1])
             pf = sample.to_formation_frame(pic[None])[0]
             plan = self.planner.plan(pf, self.tasks[0], rngs[b])
