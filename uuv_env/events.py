@@ -4,6 +4,16 @@ A scenario either lists :class:`uuv_env.scenarios.Event` objects (timed or state
 switching to another formation) or gives plain ``reform_times`` (the same formation, replanned
 at those times). Either way the planner works from the leader's picture: its own position now
 and the others' positions from its latest, delayed messages (docs/environment.md).
+
+Under the link layer of ``uuv_env/link.py`` (TDMA, ALOHA, a broadcast ``message_period``, a
+modem's time on air) a held message can be a frame old, tens of seconds, and the senders' ages
+differ. The reform events then place every sender where its message puts it *in the formation
+frame at the message's send time*, carried to now with the reference (the sender is taken to hold
+its place in the moving formation): a 34 s old position read in today's formation frame would
+put a vehicle 40 m behind where it sails, scramble the assignment and delay a state-based event
+by a frame. Without the link layer (ideal broadcast, delays of a few control periods) the
+picture is the positions as received, read in the formation frame now (the v1 convention,
+pinned by ``tests/data/v1_digests.json``).
 """
 
 from __future__ import annotations
@@ -30,11 +40,19 @@ class ReformEvents:
         self.n = tasks[0].num_slots
         self._events = tuple(scenario.events)
         self._reform_times = np.array(scenario.reform_times, dtype=float)
+        self._sent: np.ndarray | None = None  # send steps (B, N, N) of the held messages, this step
+        self._period: float | None = None
 
     def apply(self, st, t: np.ndarray, known: Callable[[], np.ndarray],
-              planner_rngs: Sequence[np.random.Generator]) -> None:
+              planner_rngs: Sequence[np.random.Generator], sent: np.ndarray | None = None,
+              control_period: float | None = None) -> None:
         """Fire the events due at times ``t`` (B,) and update the slots in the core state
-        ``st`` in place. ``known()`` returns the messages each vehicle holds (B, N, N, 12)."""
+        ``st`` in place. ``known()`` returns the messages each vehicle holds (B, N, N, 12);
+        ``sent`` (B, N, N) the send step of each held message, given under the link layer
+        (module docstring), else None; ``control_period`` (s) converts it to time."""
+        if sent is not None and control_period is None:
+            raise ValueError("sent given without control_period: the send steps need the period (s)")
+        self._sent, self._period = sent, control_period
         if self._events:
             self._scenario_events(st, t, known, planner_rngs)
         else:
@@ -48,11 +66,11 @@ class ReformEvents:
         due = (st.reform_index < times.size) & (t >= times[nxt] - 1e-9)
         if not due.any():
             return
-        view = known()[:, self.leader, :, :2]  # gathered once for every due environment
-        for b in np.flatnonzero(due):
+        idx = np.flatnonzero(due)
+        view = self._leader_picture(st, known, idx)  # gathered once for every due environment
+        for row, b in enumerate(idx):
             # The leader plans from what it knows: its own state now, the others delayed.
-            pic = view[b].astype(np.float64)
-            pic[self.leader] = st.phys[:2, b, self.leader]
+            pic = view[row]
             sample = self.scenario.reference(t[b:b + 1])
             pf = sample.to_formation_frame(pic[None])[0]
             plan = self.planner.plan(pf, self.tasks[0], rngs[b])
@@ -66,8 +84,23 @@ class ReformEvents:
         """Positions (E, N, 2), world, of every vehicle as the leader knows them in ``envs``:
         its own now, the others from its latest (delayed) messages."""
         view = known()[envs, self.leader, :, :2].astype(np.float64)
+        if self._sent is not None:
+            view = self._carried(view, envs, st.step[envs] * self._period)
         view[:, self.leader] = st.phys[:2, envs, self.leader].T
         return view
+
+    def _carried(self, view: np.ndarray, envs: np.ndarray, now: np.ndarray) -> np.ndarray:
+        """Received positions (E, N, 2) moved from each message's send time to ``now`` (E,) with
+        the reference: the formation-frame position at the send time, placed in today's frame."""
+        out = np.empty_like(view)
+        for row, b in enumerate(envs):
+            sent = self._sent[b, self.leader].astype(np.float64) * self._period  # (N,)
+            then = self.scenario.reference(sent).to_formation_frame(view[row][:, None])[:, 0]  # (N, 2)
+            ref = self.scenario.reference(now[row:row + 1])
+            c, s = np.cos(ref.heading[0]), np.sin(ref.heading[0])
+            out[row, :, 0] = ref.position[0, 0] + c * then[:, 0] - s * then[:, 1]
+            out[row, :, 1] = ref.position[0, 1] + s * then[:, 0] + c * then[:, 1]
+        return out
 
     def _scenario_events(self, st, t, known, rngs) -> None:
         """``Scenario.events``: ``reassigned`` is counted against the slot each vehicle last
