@@ -7,10 +7,17 @@ group ``"uuv"`` of N vehicles with continuous actions, and the centralised state
 ``env.state()`` (per vehicle slot error, world velocity, heading, body velocities; then the
 reference velocity) under ``"state"``, which MAPPO's and MASAC's critics read.
 
-The task config is a flat dict: ``scenario`` (default: the member's scenario) and any
-:class:`uuv_env.EnvConfig` field::
+The task config is a flat dict: ``scenario`` (default: the member's scenario), the two task
+options of :data:`TASK_OPTIONS` and any :class:`uuv_env.EnvConfig` field::
 
     task = UUVTask.KEEP_V1.get_task({"action_mode": "accel", "accel_max": 0.08})
+
+By default (``batched=True``) the environments are one vectorised
+:class:`uuv_env.integrations.batched.UUVBatchedEnv` (about ten times faster than one
+``PettingZooWrapper`` per environment; the infos of
+:data:`uuv_env.integrations.batched.BATCHED_INFO_KEYS` only) with observations and state scaled
+to O(1) (``scale_observations=True``); ``batched=False`` builds BenchMARL's usual ``SerialEnv``
+of ``PettingZooWrapper`` envs with every info key and the raw observations.
 
 BenchMARL's own config files do not list these tasks, so they are built from Python (or with
 ``python -m uuv_env.integrations.benchmarl``), not from BenchMARL's Hydra command line.
@@ -25,6 +32,7 @@ from typing import Any
 
 from ..env import UUVFormationEnv, make_config
 from . import missing_extra, parse_fields, split_env_config
+from .batched import UUVBatchedEnv
 
 try:
     import torch
@@ -35,12 +43,16 @@ try:
     from benchmarl.experiment.callback import Callback
     from benchmarl.models.mlp import MlpConfig
     from tensordict import TensorDictBase
+    from torchrl.data import Composite
     from torchrl.envs import EnvBase, PettingZooWrapper
 except ImportError as err:
     raise missing_extra("benchmarl", err) from err
 
 __all__ = ["UUVTask", "UUVTaskClass", "FormationErrorLog", "make_experiment", "episode_end_mean",
-           "ALGORITHMS"]
+           "ALGORITHMS", "TASK_OPTIONS"]
+
+#: Task-config keys that are not EnvConfig fields, with their defaults.
+TASK_OPTIONS: dict[str, bool] = {"batched": True, "scale_observations": True}
 
 #: Algorithms the task is set up for (all use continuous actions; MAPPO and MASAC use the state).
 ALGORITHMS: dict[str, Callable[[], Any]] = {
@@ -54,7 +66,10 @@ def _info(batch: TensorDictBase, key: str) -> tuple[Any, Any] | None:
     for group in batch.get("next").keys():
         value = batch.get(("next", group, "info", key), None)
         if value is not None:
-            return value.float(), batch.get(("next", group, "done")).reshape(value.shape)
+            done = batch.get(("next", group, "done"), None)
+            if done is None:  # vectorised env: one done per environment
+                done = batch.get(("next", "done")).expand(value.shape)
+            return value.float(), done.reshape(value.shape)
     return None
 
 
@@ -81,15 +96,28 @@ class UUVTaskClass(PettingZooClass):
 
     def __init__(self, name: str, config: dict[str, Any] | None) -> None:
         super().__init__(name, dict(config or {}))
-        self.scenario, self.env_fields = split_env_config(self.config, _scenario_of(name))
+        fields = dict(self.config)
+        self.options = {k: fields.pop(k, v) for k, v in TASK_OPTIONS.items()}
+        for k, v in self.options.items():
+            if not isinstance(v, bool):
+                raise TypeError(f"task option {k}={v!r} is invalid; expected True or False")
+        if self.options["scale_observations"] and not self.options["batched"]:
+            raise ValueError("scale_observations=True needs batched=True (the PettingZooWrapper "
+                             "envs report the raw observations); pass scale_observations=False")
+        self.scenario, self.env_fields = split_env_config(fields, _scenario_of(name))
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
                     device: Any) -> Callable[[], EnvBase]:
-        """One env per call; BenchMARL batches ``num_envs`` of them in a ``SerialEnv``."""
+        """With ``batched``: one vectorised env of ``num_envs`` environments per call; else one
+        env per call, which BenchMARL batches ``num_envs`` times in a ``SerialEnv``."""
         if not continuous_actions:
             raise ValueError("uuv_env tasks have continuous actions only; use an algorithm for "
                              "continuous actions (mappo, ippo, masac, ...)")
         scenario, fields = self.scenario, dict(self.env_fields)
+        if self.options["batched"]:
+            scale = self.options["scale_observations"]
+            return lambda: UUVBatchedEnv(scenario, num_envs, seed=seed, device=device,
+                                         scale_observations=scale, **fields)
 
         def make() -> EnvBase:
             return PettingZooWrapper(env=UUVFormationEnv(scenario, **fields), return_state=True,
@@ -109,8 +137,41 @@ class UUVTaskClass(PettingZooClass):
     def has_render(self, env: EnvBase) -> bool:
         return False
 
+    # BenchMARL reads the specs of one environment: a vectorised env gives its unbatched ones.
+    @staticmethod
+    def _observation_specs(env: EnvBase) -> Composite:
+        return (env.full_observation_spec_unbatched if len(env.batch_size) else env.observation_spec).clone()
+
+    def _group_entry_spec(self, env: EnvBase, entry: str) -> Composite:
+        spec = self._observation_specs(env)
+        for group in self.group_map(env):
+            for key in list(spec[group].keys()):
+                if key != entry:
+                    del spec[(group, key)]
+        if "state" in spec.keys():
+            del spec["state"]
+        return spec
+
+    def observation_spec(self, env: EnvBase) -> Composite:
+        return self._group_entry_spec(env, "observation")
+
+    def info_spec(self, env: EnvBase) -> Composite | None:
+        return self._group_entry_spec(env, "info")
+
+    def state_spec(self, env: EnvBase) -> Composite | None:
+        spec = self._observation_specs(env)
+        return Composite({"state": spec["state"]}) if "state" in spec.keys() else None
+
+    def action_mask_spec(self, env: EnvBase) -> Composite | None:
+        return None
+
+    def action_spec(self, env: EnvBase) -> Composite:
+        return (env.full_action_spec_unbatched if len(env.batch_size) else env.full_action_spec).clone()
+
     def max_steps(self, env: EnvBase) -> int:
-        return int(make_config(self.scenario, **self.env_fields).max_cycles)
+        """Env steps of a full episode: decisions (``max_cycles`` control periods)."""
+        cfg = make_config(self.scenario, **self.env_fields)
+        return -(-int(cfg.max_cycles) // int(cfg.decision_steps))
 
     @staticmethod
     def env_name() -> str:
@@ -184,35 +245,66 @@ class FormationErrorLog(Callback):
 
 def make_experiment(scenario: str = "keep-v1", algorithm: str = "mappo", *, seed: int = 0,
                     iterations: int = 3, frames_per_batch: int = 6000, envs_per_worker: int = 10,
-                    lr: float = 3e-4, save_folder: str | None = None,
-                    callbacks: Sequence[Callback] = (), **overrides: Any) -> Experiment:
+                    lr: float = 3e-4, minibatch_size: int = 400, epochs: int = 10,
+                    std_init: float | None = None, num_cells: Sequence[int] | None = None,
+                    normalize_advantage: bool = False, task_options: dict[str, bool] | None = None,
+                    save_folder: str | None = None, callbacks: Sequence[Callback] = (),
+                    **overrides: Any) -> Experiment:
     """A BenchMARL experiment of ``algorithm`` on ``scenario`` with BenchMARL's default
     algorithm and MLP configs, no loggers, no evaluation and no checkpoints.
 
     ``frames_per_batch`` env steps (each of all N vehicles) are collected per iteration from
-    ``envs_per_worker`` environments; ``overrides`` are :class:`uuv_env.EnvConfig` fields.
+    ``envs_per_worker`` environments and trained on for ``epochs`` passes in minibatches of
+    ``minibatch_size`` env steps. ``std_init`` (on-policy algorithms): the policy's initial
+    action standard deviation (before the tanh squashing), BenchMARL's ``scale_mapping``
+    ``biased_softplus_<std_init>``; None keeps BenchMARL's default of 1. ``num_cells``: hidden
+    layer sizes of the policy and critic MLPs (None: BenchMARL's [256, 256]).
+    ``normalize_advantage`` (MAPPO, IPPO): standardise the advantages of every minibatch (as SB3's
+    PPO does; BenchMARL builds its PPO losses without it). ``task_options``: the
+    keys of :data:`TASK_OPTIONS`; ``overrides`` are :class:`uuv_env.EnvConfig` fields.
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm={algorithm!r} is unknown; expected one of {sorted(ALGORITHMS)}")
     for name, value in (("iterations", iterations), ("frames_per_batch", frames_per_batch),
-                        ("envs_per_worker", envs_per_worker)):
-        if not isinstance(value, int) or value < 1:
+                        ("envs_per_worker", envs_per_worker), ("minibatch_size", minibatch_size),
+                        ("epochs", epochs)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
             raise ValueError(f"{name}={value!r} is invalid; expected an integer >= 1")
-    task = UUVTask.KEEP_V1.get_task({"scenario": scenario, **overrides})
+    if std_init is not None and not (isinstance(std_init, (int, float)) and 0.0 < std_init <= 10.0):
+        raise ValueError(f"std_init={std_init!r} is invalid; expected a number in (0, 10] or None")
+    unknown = sorted(set(task_options or {}) - set(TASK_OPTIONS))
+    if unknown:
+        raise ValueError(f"task_options {unknown} are unknown; expected keys of {sorted(TASK_OPTIONS)}")
+    task = UUVTask.KEEP_V1.get_task({"scenario": scenario, **(task_options or {}), **overrides})
     cfg = ExperimentConfig.get_from_yaml()
     cfg.loggers, cfg.evaluation, cfg.render, cfg.create_json = [], False, False, False
     cfg.checkpoint_interval, cfg.checkpoint_at_end = 0, False
     cfg.max_n_iters, cfg.max_n_frames, cfg.lr = iterations, None, lr
     cfg.on_policy_collected_frames_per_batch = cfg.off_policy_collected_frames_per_batch = frames_per_batch
     cfg.on_policy_n_envs_per_worker = cfg.off_policy_n_envs_per_worker = envs_per_worker
-    cfg.on_policy_minibatch_size = min(cfg.on_policy_minibatch_size, frames_per_batch)
-    cfg.on_policy_n_minibatch_iters = min(cfg.on_policy_n_minibatch_iters, 10)
+    cfg.on_policy_minibatch_size = min(minibatch_size, frames_per_batch)
+    cfg.on_policy_n_minibatch_iters = epochs
     cfg.off_policy_n_optimizer_steps = min(cfg.off_policy_n_optimizer_steps, 100)
     cfg.save_folder = save_folder
-    return Experiment(task=task, algorithm_config=ALGORITHMS[algorithm](),
-                      model_config=MlpConfig.get_from_yaml(),
-                      critic_model_config=MlpConfig.get_from_yaml(), seed=seed, config=cfg,
-                      callbacks=list(callbacks))
+    algo_cfg = ALGORITHMS[algorithm]()
+    if std_init is not None:
+        if not hasattr(algo_cfg, "scale_mapping"):
+            raise ValueError(f"std_init applies to mappo and ippo, not {algorithm}")
+        algo_cfg.scale_mapping = f"biased_softplus_{float(std_init)}"
+    models = [MlpConfig.get_from_yaml(), MlpConfig.get_from_yaml()]
+    if num_cells is not None:
+        if not num_cells or any(isinstance(c, bool) or not isinstance(c, int) or c < 1 for c in num_cells):
+            raise ValueError(f"num_cells={num_cells!r} is invalid; expected a list of integers >= 1")
+        for m in models:
+            m.num_cells = list(num_cells)
+    exp = Experiment(task=task, algorithm_config=algo_cfg, model_config=models[0],
+                     critic_model_config=models[1], seed=seed, config=cfg, callbacks=list(callbacks))
+    if normalize_advantage:
+        for loss in exp.losses.values():
+            if not hasattr(loss, "normalize_advantage"):
+                raise ValueError(f"normalize_advantage applies to mappo and ippo, not {algorithm}")
+            loss.normalize_advantage = True
+    return exp
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -224,6 +316,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--frames-per-batch", type=int, default=6000)
     p.add_argument("--envs-per-worker", type=int, default=10)
     p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--minibatch-size", type=int, default=400)
+    p.add_argument("--epochs", type=int, default=10)
+    p.add_argument("--std-init", type=float, default=None,
+                   help="initial action std of MAPPO/IPPO (default: BenchMARL's 1.0)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--save-folder", default=None, help="BenchMARL output folder (default: cwd)")
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
@@ -233,7 +329,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     log = FormationErrorLog()
     exp = make_experiment(args.scenario, args.algorithm, seed=args.seed, iterations=args.iterations,
                           frames_per_batch=args.frames_per_batch, envs_per_worker=args.envs_per_worker,
-                          lr=args.lr, save_folder=args.save_folder, callbacks=[log],
+                          lr=args.lr, minibatch_size=args.minibatch_size, epochs=args.epochs,
+                          std_init=args.std_init, save_folder=args.save_folder, callbacks=[log],
                           **parse_fields(args.set))
     exp.run()
     print("episode-mean formation error per iteration (m):", " ".join(f"{v:.3f}" for v in log.history))

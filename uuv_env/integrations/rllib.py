@@ -20,6 +20,8 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from ..env import UUVFormationEnv
 from . import missing_extra, parse_fields, split_env_config
 
@@ -31,8 +33,8 @@ try:
 except ImportError as err:
     raise missing_extra("rllib", err) from err
 
-__all__ = ["ENV_NAME", "SHARED_POLICY", "env_creator", "register", "ppo_config",
-           "FormationErrorCallback", "formation_error_of", "main"]
+__all__ = ["ENV_NAME", "ENV_OPTIONS", "SHARED_POLICY", "env_creator", "register", "ppo_config",
+           "set_initial_std", "FormationErrorCallback", "formation_error_of", "main"]
 
 #: Name under which :func:`register` registers the env creator.
 ENV_NAME = "uuv_env"
@@ -42,11 +44,38 @@ SHARED_POLICY = "shared"
 METRIC_MEAN, METRIC_FINAL = "uuv_formation_error_mean", "uuv_formation_error_final"
 
 
-def env_creator(env_config: dict[str, Any]) -> ParallelPettingZooEnv:
-    """``ParallelPettingZooEnv`` of ``env_config["scenario"]`` (default ``keep-v1``) with the
-    other keys as :class:`uuv_env.EnvConfig` fields (RLlib passes an ``EnvContext``)."""
-    scenario, fields = split_env_config(dict(env_config), "keep-v1")
-    return ParallelPettingZooEnv(UUVFormationEnv(scenario, **fields))
+#: Env-config keys that are not EnvConfig fields: ``num_envs`` (None: one PettingZoo env; an
+#: integer: that many environments in one :class:`UUVBatchedMultiAgentEnv`) and
+#: ``scale_observations`` (batched env only).
+ENV_OPTIONS: dict[str, Any] = {"num_envs": None, "scale_observations": False}
+
+
+def _split_options(env_config: dict[str, Any]) -> tuple[dict[str, Any], str, dict[str, Any]]:
+    """``env_config`` -> (options, scenario, EnvConfig fields), every part checked."""
+    config = dict(env_config)
+    options = {k: config.pop(k, v) for k, v in ENV_OPTIONS.items()}
+    n = options["num_envs"]
+    if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+        raise ValueError(f"num_envs={n!r} is invalid; expected None or an integer >= 1")
+    if not isinstance(options["scale_observations"], bool):
+        raise TypeError(f"scale_observations={options['scale_observations']!r} is invalid; expected a bool")
+    if options["scale_observations"] and n is None:
+        raise ValueError("scale_observations=True needs num_envs (the batched env)")
+    scenario, fields = split_env_config(config, "keep-v1")
+    return options, scenario, fields
+
+
+def env_creator(env_config: dict[str, Any]) -> Any:
+    """The env of ``env_config`` (RLlib passes an ``EnvContext``): ``scenario`` (default
+    ``keep-v1``), the :data:`ENV_OPTIONS` and :class:`uuv_env.EnvConfig` fields. Without
+    ``num_envs``: ``ParallelPettingZooEnv`` of one env (every info key); with it: one
+    :class:`UUVBatchedMultiAgentEnv` of that many environments."""
+    options, scenario, fields = _split_options(env_config)
+    if options["num_envs"] is None:
+        return ParallelPettingZooEnv(UUVFormationEnv(scenario, **fields))
+    from .rllib_batched import UUVBatchedMultiAgentEnv
+
+    return UUVBatchedMultiAgentEnv(scenario, options["num_envs"], options["scale_observations"], **fields)
 
 
 def register(name: str = ENV_NAME) -> str:
@@ -60,53 +89,94 @@ def _shared(agent_id: Any, *args: Any, **kwargs: Any) -> str:
 
 
 class FormationErrorCallback(RLlibCallback):
-    """Logs the episode-mean and final formation error (m) of every finished episode."""
+    """Logs the episode-mean and final formation error (m) of every finished episode (with
+    the batched env: their mean over its environments)."""
 
     def on_episode_end(self, *, episode: Any, metrics_logger: Any = None, **kwargs: Any) -> None:
         if metrics_logger is None:
             return
-        info = _last_info(episode)
-        if info is None:
+        team = _team_metrics(episode)
+        if team is None:
             return
-        metrics_logger.log_value(METRIC_MEAN, float(info["formation_error_mean"]), reduce="mean")
-        metrics_logger.log_value(METRIC_FINAL, float(info["formation_error"]), reduce="mean")
+        metrics_logger.log_value(METRIC_MEAN, team[0], reduce="mean")
+        metrics_logger.log_value(METRIC_FINAL, team[1], reduce="mean")
 
 
-def _last_info(episode: Any) -> dict[str, Any] | None:
-    """The last info dict of any vehicle of a finished multi-agent episode (team metrics are
-    the same for every vehicle)."""
-    infos = episode.get_infos(-1)
-    for info in infos.values():
-        if isinstance(info, dict) and "formation_error_mean" in info:
-            return info
-    return None
+def _team_metrics(episode: Any) -> tuple[float, float] | None:
+    """Mean over the vehicles' last infos of (``formation_error_mean``, ``formation_error``)
+    of a finished multi-agent episode (every vehicle carries its environment's team figures,
+    so this is their mean over environments); None without such infos."""
+    infos = [i for i in episode.get_infos(-1).values() if isinstance(i, dict) and "formation_error_mean" in i]
+    if not infos:
+        return None
+    return (float(np.mean([i["formation_error_mean"] for i in infos])),
+            float(np.mean([i["formation_error"] for i in infos])))
 
 
 def ppo_config(scenario: str = "keep-v1", *, num_env_runners: int = 1, envs_per_runner: int = 1,
                train_batch_size: int = 4000, minibatch_size: int = 512, num_epochs: int = 5,
-               lr: float = 3e-4, seed: int | None = 0, **overrides: Any) -> PPOConfig:
+               lr: float = 3e-4, lambda_: float | None = None, hidden: Sequence[int] | None = None,
+               free_log_std: bool = False, seed: int | None = 0, **overrides: Any) -> PPOConfig:
     """PPO with one policy shared by all vehicles on ``scenario``.
 
     ``num_env_runners`` remote env runners (0: sample in the driver) with ``envs_per_runner``
     envs each; ``train_batch_size`` env steps per iteration (RLlib's default counting);
-    ``overrides`` are :class:`uuv_env.EnvConfig` fields.
+    ``lambda_`` the GAE lambda (None: RLlib's default, 1.0); ``hidden`` the hidden layers of
+    the policy and value MLPs (None: RLlib's default); ``free_log_std``: the action's log std
+    is a trainable parameter instead of a network output (what :func:`set_initial_std` needs);
+    ``overrides`` are :class:`uuv_env.EnvConfig` fields and the :data:`ENV_OPTIONS`.
     """
     if not isinstance(num_env_runners, int) or num_env_runners < 0:
         raise ValueError(f"num_env_runners={num_env_runners!r} is invalid; expected an integer >= 0")
+    if hidden is not None and (not hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1
+                                                 for h in hidden)):
+        raise ValueError(f"hidden={hidden!r} is invalid; expected a list of integers >= 1")
     env_config = {"scenario": scenario, **overrides}
-    split_env_config(env_config, scenario)  # fail here, not in a remote env runner
+    _split_options(env_config)  # fail here, not in a remote env runner
     register()
+    training: dict[str, Any] = dict(train_batch_size=train_batch_size, minibatch_size=minibatch_size,
+                                    num_epochs=num_epochs, lr=lr)
+    if lambda_ is not None:
+        training["lambda_"] = lambda_
+    model: dict[str, Any] = {"free_log_std": bool(free_log_std)}
+    if hidden is not None:
+        model["fcnet_hiddens"] = list(hidden)
     return (
         PPOConfig()
         .environment(ENV_NAME, env_config=env_config)
         .multi_agent(policies={SHARED_POLICY}, policy_mapping_fn=_shared)
         .env_runners(num_env_runners=num_env_runners, num_envs_per_env_runner=envs_per_runner,
                      num_cpus_per_env_runner=1)
-        .training(train_batch_size=train_batch_size, minibatch_size=minibatch_size,
-                  num_epochs=num_epochs, lr=lr)
+        .training(**training)
+        .rl_module(model_config=model)
         .callbacks(FormationErrorCallback)
         .debugging(seed=seed)
     )
+
+
+def set_initial_std(algo: Any, std: float) -> None:
+    """Set the shared policy's action std to ``std`` in every learner and env runner.
+
+    Needs a config built with ``free_log_std=True``: RLlib's default then starts every
+    action dimension at std 1, which on the +-1 action box is mostly noise.
+    """
+    import math
+
+    import torch
+
+    if not isinstance(std, (int, float)) or not 0.0 < std <= 10.0:
+        raise ValueError(f"std={std!r} is invalid; expected a number in (0, 10]")
+
+    def fill(learner: Any) -> None:
+        head = learner.module[SHARED_POLICY].pi
+        if not hasattr(head, "log_std"):
+            raise ValueError("set_initial_std needs ppo_config(..., free_log_std=True)")
+        with torch.no_grad():
+            head.log_std.fill_(math.log(std))
+
+    algo.learner_group.foreach_learner(fill)
+    algo.env_runner_group.sync_weights(from_worker_or_learner_group=algo.learner_group,
+                                       inference_only=True)
 
 
 def formation_error_of(result: dict[str, Any]) -> tuple[float | None, float | None]:

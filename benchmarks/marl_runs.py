@@ -1,0 +1,201 @@
+"""Learning curves of BenchMARL (MAPPO, IPPO) and RLlib (PPO) on a uuv_env scenario.
+
+Each run trains on the learnable v1 interface of the SB3 recipes (``baselines/recipes.py``:
+acceleration actions of at most 0.08 m/s^2, a 0.5 s decision, the predicted-error shaping)
+with a small initial exploration noise and one torch thread, and records per iteration the
+episode-mean and final formation error (m) of the training episodes that ended in it (with
+exploration noise), the mean reward per vehicle and step, env steps, timesteps (env steps x
+vehicles, SB3's count) and wall time. It writes ``<name>.csv``, ``<name>.png`` and
+``<name>.json`` (command, settings, library versions, machine, and for BenchMARL the
+deterministic evaluation of the final policy on fresh seeds) to
+``benchmarks/results/learning/``.
+
+BenchMARL and RLlib need different venvs (``docs/marl_libraries.md``)::
+
+    python -m benchmarks.marl_runs benchmarl --algorithm mappo --time-limit 900
+    python -m benchmarks.marl_runs benchmarl --algorithm ippo --time-limit 900
+    python -m benchmarks.marl_runs rllib --time-limit 900
+
+``--quick`` runs two tiny iterations (short episodes, small batches) and writes
+``<name>_quick.*``: a check that the pipeline works, not a measurement.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from benchmarks.common import RESULTS, machine_info
+
+__all__ = ["LEARNABLE", "CSV_KEYS", "write_curves", "ci95", "main"]
+
+OUT = RESULTS / "learning"
+#: The env interface of the v1 recipes (``baselines.recipes._LEARNABLE``), spelled out.
+LEARNABLE: dict[str, Any] = dict(action_mode="accel", accel_max=0.08, decision_period=0.5,
+                                 shaping="predicted_error", shaping_horizon=2.0)
+#: Columns of the CSV, one row per iteration.
+CSV_KEYS = ("iteration", "env_steps", "timesteps", "wall_time_s", "episodes",
+            "formation_error_mean", "formation_error", "reward_mean")
+#: Initial action standard deviation: SB3's ``log_std_init=-1.5`` of the recipes, exp(-1.5).
+STD_INIT = round(math.exp(-1.5), 3)
+
+
+def ci95(values: Sequence[float]) -> tuple[float, float]:
+    """Mean and 95 % CI half-width (1.96 s / sqrt(n); NaN for fewer than 2 values)."""
+    v = np.asarray(values, float)
+    half = 1.96 * v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else float("nan")
+    return float(v.mean()), float(half)
+
+
+def write_curves(rows: list[dict[str, float]], path: Path, title: str,
+                 baseline: float | None = None) -> tuple[Path, Path]:
+    """``path.csv`` and ``path.png`` (formation error vs timesteps and vs wall time)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    csv_path, png_path = path.with_suffix(".csv"), path.with_suffix(".png")
+    with csv_path.open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_KEYS)
+        for row in rows:
+            w.writerow([row.get(k, "") for k in CSV_KEYS])
+    fig = Figure(figsize=(10, 4))
+    FigureCanvasAgg(fig)
+    for i, (key, label) in enumerate((("timesteps", "timesteps (env steps x vehicles)"),
+                                      ("wall_time_s", "wall time (s)"))):
+        ax = fig.add_subplot(1, 2, i + 1)
+        x = [r[key] for r in rows]
+        ax.plot(x, [r["formation_error_mean"] for r in rows], lw=1.2, label="episode mean")
+        ax.plot(x, [r["formation_error"] for r in rows], lw=0.8, alpha=0.7, label="episode end")
+        if baseline is not None:
+            ax.axhline(baseline, color="k", lw=1.0, label=f"consensus {baseline:.2f} m")
+        ax.set_yscale("log")
+        ax.set_xlabel(label)
+        ax.set_ylabel("formation error of training episodes (m)")
+        ax.grid(True, which="both", alpha=0.3)
+        if i == 0:
+            ax.legend(fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(png_path, dpi=100)
+    return csv_path, png_path
+
+
+def _versions(mods: Sequence[str]) -> dict[str, str | None]:
+    out: dict[str, str | None] = {}
+    for mod in mods:
+        try:
+            out[mod] = __import__(mod).__version__
+        except Exception:  # a library of the other venv
+            out[mod] = None
+    return out
+
+
+def _consensus(scenario: str, seeds: Sequence[int]) -> float | None:
+    """The scripted consensus controller's mean episode-mean error on ``seeds`` (None if the
+    baselines cannot run in this venv)."""
+    try:
+        from baselines.curves import consensus_level
+        from uuv_env import make_config
+    except ImportError:
+        return None
+    return consensus_level(make_config(scenario), seeds=seeds)
+
+
+def _summary(rows: list[dict[str, float]], k: int = 5) -> dict[str, Any]:
+    """Mean formation error of the first and last ``k`` iterations with ended episodes."""
+    ended = [r for r in rows if r["episodes"] > 0]
+    if not ended:
+        return {}
+    k = max(1, min(k, len(ended) // 2))
+    first = float(np.mean([r["formation_error_mean"] for r in ended[:k]]))
+    last = float(np.mean([r["formation_error_mean"] for r in ended[-k:]]))
+    return {"iterations_averaged": k, "first_formation_error_mean": first,
+            "last_formation_error_mean": last, "improved": last < first}
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.marl_runs", description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("library", choices=("benchmarl", "rllib"))
+    p.add_argument("--algorithm", default=None, help="benchmarl: mappo (default) or ippo; rllib: ppo")
+    p.add_argument("--scenario", default="keep-v1")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--iterations", type=int, default=1000, help="at most this many iterations")
+    p.add_argument("--time-limit", type=float, default=900.0,
+                   help="stop at the first iteration that starts after this many seconds")
+    p.add_argument("--envs", type=int, default=None, help="environments (benchmarl 20, rllib 1)")
+    p.add_argument("--batch", type=int, default=None,
+                   help="env steps per iteration (benchmarl 3600, rllib 2000)")
+    p.add_argument("--minibatch", type=int, default=None,
+                   help="env steps per minibatch (benchmarl 720, rllib 500)")
+    p.add_argument("--epochs", type=int, default=5)
+    p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--std-init", type=float, default=STD_INIT, help="initial action std")
+    p.add_argument("--eval-seeds", type=int, nargs=2, default=(10000, 20), metavar=("FIRST", "COUNT"),
+                   help="deterministic evaluation of the final policy (benchmarl); COUNT 0: none")
+    p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                   help="EnvConfig fields on top of the learnable interface")
+    p.add_argument("--out", type=Path, default=OUT)
+    p.add_argument("--name", default=None, help="file name stem (default: <library>_<algo>_<scenario>)")
+    p.add_argument("--quick", action="store_true", help="two tiny iterations, <name>_quick.*")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
+    """Run, write CSV/PNG/JSON, print the summary; returns the JSON payload."""
+    args = _parser().parse_args(argv)
+    from baselines.threads import set_torch_threads
+    from uuv_env.integrations import parse_fields
+
+    algo = args.algorithm or ("mappo" if args.library == "benchmarl" else "ppo")
+    if args.library == "rllib" and algo != "ppo":
+        raise SystemExit(f"--algorithm {algo}: rllib runs ppo only")
+    overrides = {**LEARNABLE, **parse_fields(args.set)}
+    if args.quick:
+        overrides["max_cycles"] = 50
+        args.iterations, args.eval_seeds = 2, (args.eval_seeds[0], 2)
+    threads = set_torch_threads(1)
+    settings = dict(seed=args.seed, iterations=args.iterations, time_limit=args.time_limit,
+                    envs=args.envs, batch=args.batch, minibatch=args.minibatch, epochs=args.epochs,
+                    lr=args.lr, std_init=args.std_init, quick=args.quick)
+    seeds = list(range(args.eval_seeds[0], args.eval_seeds[0] + args.eval_seeds[1]))
+    if args.library == "benchmarl":
+        from benchmarks.marl_benchmarl import run
+        result = run(args.scenario, algo, overrides, seeds, **settings)
+        libs = ("benchmarl", "torchrl", "tensordict", "torch")
+    else:
+        from benchmarks.marl_rllib import run
+        result = run(args.scenario, overrides, **settings)
+        libs = ("ray", "torch", "gymnasium")
+    rows = result.pop("rows")
+    name = (args.name or f"{args.library}_{algo}_{args.scenario}".replace("-", "_")) + \
+        ("_quick" if args.quick else "")
+    args.out.mkdir(parents=True, exist_ok=True)
+    baseline = None if args.quick else _consensus(args.scenario, seeds or range(10000, 10020))
+    title = f"{args.library} {algo.upper()} on {args.scenario}, seed {args.seed}"
+    write_curves(rows, args.out / name, title, baseline)
+    payload = {"command": "python -m benchmarks.marl_runs " + " ".join(sys.argv[1:] if argv is None else argv),
+               "library": args.library, "algorithm": algo, "scenario": args.scenario,
+               "env_overrides": overrides, "settings": settings, "torch_threads": threads,
+               "versions": _versions(libs), "machine": machine_info(),
+               "consensus_formation_error_mean": baseline, "summary": _summary(rows), **result,
+               "iterations": rows}
+    (args.out / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float) + "\n")
+    last = rows[-1] if rows else {}
+    print(f"{name}: {len(rows)} iterations, {last.get('timesteps', 0):,} timesteps, "
+          f"{last.get('wall_time_s', 0.0):.0f} s; summary {payload['summary']}; "
+          f"evaluation {result.get('evaluation', {}).get('formation_error_mean')}", flush=True)
+    return payload
+
+
+if __name__ == "__main__":
+    main()
