@@ -6,6 +6,8 @@ extra).
 
 from __future__ import annotations
 
+import shutil
+import tempfile
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -90,16 +92,19 @@ def run(scenario: str, algorithm: str, overrides: dict[str, Any], eval_seeds: Se
     envs, batch, minibatch = envs or (4 if quick else 20), batch or (80 if quick else 3600), \
         minibatch or (40 if quick else 720)
     probe = UUVBatchedEnv(scenario, 1, **overrides)
+    folder = tempfile.mkdtemp(prefix="benchmarl_")  # BenchMARL's experiment folder (no files kept)
     log = IterationLog(probe.num_vehicles, None if quick else time_limit)
     exp = make_experiment(scenario, algorithm, seed=seed, iterations=iterations, frames_per_batch=batch,
                           envs_per_worker=envs, lr=lr, minibatch_size=minibatch, epochs=epochs,
                           std_init=std_init, num_cells=NUM_CELLS, normalize_advantage=True,
-                          callbacks=[log], **overrides)
+                          save_folder=folder, callbacks=[log], **overrides)
     stopped = "iterations"
     try:
         exp.run()
     except _TimeUp:
         stopped = "time_limit"
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
     out: dict[str, Any] = {"rows": log.rows, "stopped_by": stopped,
                            "library_settings": {"envs": envs, "frames_per_batch": batch,
                                                 "minibatch_frames": minibatch, "epochs": epochs,

@@ -10,6 +10,7 @@ pytest.importorskip("benchmarl", reason="BenchMARL is optional: pip install -e '
 import torch
 
 from uuv_env import list_scenarios
+from uuv_env.integrations.batched import UUVBatchedEnv
 from uuv_env.integrations.benchmarl import (
     FormationErrorLog,
     UUVTask,
@@ -23,7 +24,7 @@ def test_every_member_names_its_scenario(member):
     fail with the scenario's name, not later inside BenchMARL."""
     scenario = member.name.lower().replace("_", "-")
     if scenario in list_scenarios():
-        task = member.get_task({"max_cycles": 20})
+        task = member.get_task({"max_cycles": 20, "batched": False, "scale_observations": False})
         assert task.scenario == scenario and task.max_steps(None) == 20
         env = task.get_env_fun(1, True, 0, "cpu")()
         assert task.state_spec(env) is not None and list(task.group_map(env)) == ["uuv"]
@@ -31,6 +32,45 @@ def test_every_member_names_its_scenario(member):
     else:
         with pytest.raises(Exception, match=scenario):
             member.get_task()
+
+
+def test_batched_task_gives_one_environment_specs():
+    """Catches the vectorised env's batch dimension leaking into the specs BenchMARL builds its
+    networks from, and max_steps counting control periods instead of decisions."""
+    task = UUVTask.KEEP_V1.get_task({"max_cycles": 20, "decision_period": 0.5})
+    assert task.max_steps(None) == 4
+    env = task.get_env_fun(3, True, 0, "cpu")()
+    assert isinstance(env, UUVBatchedEnv) and env.batch_size == torch.Size([3]) and env.scale_observations
+    n, d = env.num_vehicles, env.core.layout.size
+    assert task.observation_spec(env)["uuv", "observation"].shape == (n, d)
+    assert task.action_spec(env)["uuv", "action"].shape == (n, 2)
+    assert task.state_spec(env)["state"].shape == (9 * n + 2,)
+    assert task.info_spec(env)["uuv", "info", "formation_error"].shape == (n,)
+    assert task.action_mask_spec(env) is None
+
+
+def test_bad_task_options_are_named():
+    with pytest.raises(ValueError, match="scale_observations=True needs batched=True"):
+        UUVTask.KEEP_V1.get_task({"batched": False})
+    with pytest.raises(TypeError, match="batched='yes'"):
+        UUVTask.KEEP_V1.get_task({"batched": "yes"})
+
+
+def test_experiment_options_reach_benchmarl(tmp_path):
+    """Catches std_init, num_cells or normalize_advantage silently not applied."""
+    exp = make_experiment("keep-v0", "ippo", iterations=1, frames_per_batch=20, envs_per_worker=2,
+                          std_init=0.2, num_cells=[16], normalize_advantage=True, minibatch_size=10,
+                          epochs=2, save_folder=str(tmp_path), max_cycles=10)
+    assert exp.algorithm_config.scale_mapping == "biased_softplus_0.2"
+    assert exp.model_config.num_cells == [16] and exp.critic_model_config.num_cells == [16]
+    assert all(loss.normalize_advantage for loss in exp.losses.values())
+    assert exp.config.on_policy_minibatch_size == 10 and exp.config.on_policy_n_minibatch_iters == 2
+    with pytest.raises(ValueError, match="std_init=0"):
+        make_experiment("keep-v0", "mappo", std_init=0)
+    with pytest.raises(ValueError, match="num_cells"):
+        make_experiment("keep-v0", "mappo", num_cells=[])
+    with pytest.raises(ValueError, match="task_options"):
+        make_experiment("keep-v0", "mappo", task_options={"bogus": True})
 
 
 def test_bad_task_config_names_the_field():
@@ -41,13 +81,15 @@ def test_bad_task_config_names_the_field():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algorithm", ["mappo", "ippo", "masac"])
-def test_tiny_run_each_algorithm(algorithm, tmp_path):
+@pytest.mark.parametrize("algorithm, batched", [("mappo", True), ("ippo", True), ("masac", True),
+                                                ("mappo", False)])
+def test_tiny_run_each_algorithm(algorithm, batched, tmp_path):
     """Catches a task BenchMARL cannot train on: one iteration per algorithm, the state
     reaching the centralised critics, the formation error logged from the infos."""
     torch.set_num_threads(1)
     log = FormationErrorLog(verbose=False)
     exp = make_experiment("keep-v0", algorithm, iterations=1, frames_per_batch=120, envs_per_worker=2,
+                          task_options={"batched": batched, "scale_observations": batched},
                           save_folder=str(tmp_path), callbacks=[log], max_cycles=30)
     assert exp.state_spec is not None
     exp.run()
