@@ -320,6 +320,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--epochs", type=int, default=10)
     p.add_argument("--std-init", type=float, default=None,
                    help="initial action std of MAPPO/IPPO (default: BenchMARL's 1.0)")
+    p.add_argument("--normalize-advantage", action="store_true",
+                   help="standardise the advantages of every minibatch (MAPPO/IPPO)")
+    p.add_argument("--num-cells", type=int, nargs="+", default=None,
+                   help="hidden layers of policy and critic (default: BenchMARL's 256 256)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--save-folder", default=None, help="BenchMARL output folder (default: cwd)")
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
@@ -330,7 +334,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     exp = make_experiment(args.scenario, args.algorithm, seed=args.seed, iterations=args.iterations,
                           frames_per_batch=args.frames_per_batch, envs_per_worker=args.envs_per_worker,
                           lr=args.lr, minibatch_size=args.minibatch_size, epochs=args.epochs,
-                          std_init=args.std_init, save_folder=args.save_folder, callbacks=[log],
+                          std_init=args.std_init, num_cells=args.num_cells,
+                          normalize_advantage=args.normalize_advantage, save_folder=args.save_folder,
+                          callbacks=[log],
                           **parse_fields(args.set))
     exp.run()
     print("episode-mean formation error per iteration (m):", " ".join(f"{v:.3f}" for v in log.history))

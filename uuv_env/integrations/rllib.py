@@ -198,15 +198,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=5)
     p.add_argument("--train-batch-size", type=int, default=4000)
     p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--lambda", dest="lambda_", type=float, default=None, help="GAE lambda (RLlib: 1.0)")
+    p.add_argument("--hidden", type=int, nargs="+", default=None, help="hidden layers of the networks")
+    p.add_argument("--std-init", type=float, default=None,
+                   help="initial action std (a free log-std parameter; default: RLlib's network output)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
-                   help="EnvConfig fields, e.g. action_mode=accel accel_max=0.08")
+                   help="EnvConfig fields and ENV_OPTIONS, e.g. action_mode=accel num_envs=10")
     args = p.parse_args(argv)
     ray.init(address=args.address, include_dashboard=False)
     cfg = ppo_config(args.scenario, num_env_runners=args.env_runners, envs_per_runner=args.envs_per_runner,
-                     train_batch_size=args.train_batch_size, lr=args.lr, seed=args.seed,
+                     train_batch_size=args.train_batch_size, lr=args.lr, lambda_=args.lambda_,
+                     hidden=args.hidden, free_log_std=args.std_init is not None, seed=args.seed,
                      **parse_fields(args.set))
     algo = cfg.build_algo()
+    if args.std_init is not None:
+        set_initial_std(algo, args.std_init)
     start = time.perf_counter()
     try:
         for i in range(args.iterations):
