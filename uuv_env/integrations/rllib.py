@@ -198,6 +198,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--iterations", type=int, default=5)
     p.add_argument("--train-batch-size", type=int, default=4000)
     p.add_argument("--lr", type=float, default=3e-4)
+    p.add_argument("--minibatch-size", type=int, default=512, help="env steps per minibatch")
+    p.add_argument("--epochs", type=int, default=5)
     p.add_argument("--lambda", dest="lambda_", type=float, default=None, help="GAE lambda (RLlib: 1.0)")
     p.add_argument("--hidden", type=int, nargs="+", default=None, help="hidden layers of the networks")
     p.add_argument("--std-init", type=float, default=None,
@@ -208,7 +210,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = p.parse_args(argv)
     ray.init(address=args.address, include_dashboard=False)
     cfg = ppo_config(args.scenario, num_env_runners=args.env_runners, envs_per_runner=args.envs_per_runner,
-                     train_batch_size=args.train_batch_size, lr=args.lr, lambda_=args.lambda_,
+                     train_batch_size=args.train_batch_size, minibatch_size=args.minibatch_size,
+                     num_epochs=args.epochs, lr=args.lr, lambda_=args.lambda_,
                      hidden=args.hidden, free_log_std=args.std_init is not None, seed=args.seed,
                      **parse_fields(args.set))
     algo = cfg.build_algo()
