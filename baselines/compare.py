@@ -4,7 +4,9 @@
 directory written by ``baselines.train``, evaluates it deterministically at its own decision
 period (``baselines.curves.evaluate_deterministic``) and the consensus baseline on the
 scenario's shipped defaults, both on the same seeds and overrides (a delay, a planner, ...),
-and prints the per-policy mean and 95 % CI half-width of each team metric as JSON.
+and prints the per-policy mean and 95 % CI half-width of each team metric as JSON. A residual
+run (``baselines/residual.py``, its ``config.json`` has ``"residual"``) is evaluated with its
+scripted baseline underneath and labelled "PPO residual on consensus" (``learned_label``).
 """
 
 from __future__ import annotations
@@ -28,16 +30,19 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     Returns per-policy mean and 95 % CI half-width (1.96 s / sqrt(n)) of each metric."""
     from baselines.factory import make_policy
     from baselines.policies import run_batched
-    from baselines.train import load_trained
+    from baselines.residual import LABEL, residual_of
+    from baselines.train import _resolve_path, load_trained
     from uuv_env import make_config
 
     model, config, stats = load_trained(run)
+    residual = residual_of(_resolve_path(run))
     overrides = dict(overrides or {})
     config = config.with_overrides(**overrides)
-    learned = evaluate_deterministic(model, config, seeds, stats)["per_seed"]
+    learned = evaluate_deterministic(model, config, seeds, stats, residual)["per_seed"]
     base = make_config(config.scenario, max_cycles=config.max_cycles, **overrides)
     cons = run_batched(make_policy("consensus", base), base, list(seeds)).summary
-    out: dict[str, Any] = {"run": str(run), "seeds": list(seeds), "overrides": overrides}
+    out: dict[str, Any] = {"run": str(run), "seeds": list(seeds), "overrides": overrides,
+                           "learned_label": LABEL if residual is not None else "learned"}
     for label, per in (("learned", learned), ("consensus", {k: cons[k] for k in learned})):
         out[label] = {}
         for key, values in per.items():

@@ -41,12 +41,18 @@ def consensus_level(config: EnvConfig, seeds: Sequence[int] = tuple(range(8))) -
 
 
 def evaluate_deterministic(model: Any, config: EnvConfig, seeds: Sequence[int],
-                           vecnormalize: Any = None) -> dict[str, Any]:
+                           vecnormalize: Any = None, residual: Any = None) -> dict[str, Any]:
     """Run ``model.predict(deterministic=True)`` on ``config`` (with its decision period), one
-    episode per seed, batched; returns the per-seed and mean team metrics."""
+    episode per seed, batched; returns the per-seed and mean team metrics. ``residual`` (a
+    :class:`baselines.residual.ResidualSpec`): the actions are residuals on its baseline."""
     from uuv_env.decision import make_core
 
-    core = make_core(config, len(seeds))
+    if residual is None:
+        core = make_core(config, len(seeds))
+    else:
+        from .residual import make_residual_core
+
+        core = make_residual_core(config, len(seeds), residual)
     obs = core.reset(list(seeds))
     b, n = core.num_envs, core.n
     done = np.zeros(b, bool)
@@ -112,7 +118,7 @@ def write_curves(history: list[dict[str, float]], out: Path, baseline: float | N
 
 
 def run_figures(model, config: EnvConfig, vecnormalize, history: list[dict[str, float]], out: Path,
-                  title: str, eval_seeds: tuple[int, ...]) -> dict[str, Any]:
+                title: str, eval_seeds: tuple[int, ...], residual: Any = None) -> dict[str, Any]:
     """Write the learning curves with the consensus level (on ``eval_seeds``) and evaluate the
     final model deterministically; returns the ``train_info.json`` entries."""
     level = consensus_level(config, eval_seeds)
@@ -120,7 +126,7 @@ def run_figures(model, config: EnvConfig, vecnormalize, history: list[dict[str, 
     if vecnormalize is not None:
         vecnormalize.training = False
     t0 = time.perf_counter()
-    ev = evaluate_deterministic(model, config, eval_seeds, vecnormalize)
+    ev = evaluate_deterministic(model, config, eval_seeds, vecnormalize, residual)
     ev["wall_time_s"] = round(time.perf_counter() - t0, 2)
     mean = ev["mean"]["formation_error_mean"]
     return {"consensus_formation_error_mean": level, "evaluation": ev,

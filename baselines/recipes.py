@@ -23,6 +23,15 @@ Why these overrides (``baselines/TRAINING_NOTES.md`` has the measurements):
   training-time only); it does not change the optimal policy.
 - ``log_std_init=-1.5``: SB3's default exploration noise (std 1 on a +-1 box) turns even the
   consensus controller's actions into noise that wrecks the formation.
+
+Residual recipes (``Recipe.residual``, ``baselines/residual.py``: "PPO residual on consensus"):
+the learned action is a correction of at most ``scale`` m/s^2 added to the scripted baseline's
+hand-point acceleration, which is recomputed from the observation every control period; the
+env's ``accel_max`` is 1 m/s^2 so that the baseline keeps its full authority (with a zero
+residual the agent *is* the baseline), and the policy's mean starts at zero. obstacle-v1's
+default recipe is one; ``--variant plain`` gives the plain PPO recipe measured before it.
+Named variants (``--variant NAME``, :data:`VARIANTS`): keep-v1 ``long-delay`` trains the
+residual at a constant 0.7446 s delay (1.5 x the effective consensus delay margin of keep-v1).
 """
 
 from __future__ import annotations
@@ -30,7 +39,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Recipe", "RECIPES", "Settings", "recipe_for", "add_recipe_arguments",
+__all__ = ["Recipe", "RECIPES", "VARIANTS", "LONG_DELAY", "Settings", "recipe_for", "add_recipe_arguments",
            "resolve_settings", "scaled_extractor_kwargs"]
 
 #: Env overrides that make every action of the box safe, and the 0.5 s decision with shaping.
@@ -58,6 +67,8 @@ class Recipe:
             ``uuv_env.observations.observation_scales`` itself,
             ``baselines.sb3_scaling.ScaledObservation``).
         measured: where the recipe comes from (the run recorded in the training notes).
+        residual: ``baselines.residual.ResidualSpec.to_dict()`` of a residual recipe (the
+            learned action is added to that scripted baseline's), or None.
     """
 
     algo: str
@@ -68,6 +79,7 @@ class Recipe:
     num_envs: int = 8
     normalize: bool = False
     measured: str = ""
+    residual: dict[str, Any] | None = None
 
 
 #: SAC at a 0.5 s decision: a 1 M-transition buffer (100 k holds under two rollouts of 8 x 9
@@ -84,20 +96,60 @@ def _recipes(measured_ppo: str, measured_sac: str, ppo_timesteps: int = 5_000_00
                           timesteps=5_000_000, time_limit=1800.0, measured=measured_sac)}
 
 
+#: The residual: at most 0.08 m/s^2 (the plain recipes' safe box) on top of the baseline, whose
+#: own authority needs ``accel_max`` 1 m/s^2 (its envelope is 0.3 m/s^2 plus feed-forward).
+_RESIDUAL: dict[str, Any] = dict(base="consensus", scale=0.08)
+_RESIDUAL_ENV: dict[str, Any] = dict(_LEARNABLE, accel_max=1.0)
+
+#: The long-delay setting: a constant 0.7446 s delay, 1.5 x the effective consensus delay margin
+#: of keep-v1 (``baselines.evaluate.consensus_margin``, 0.496 s).
+LONG_DELAY: dict[str, Any] = dict(delay="constant", delay_time=0.7446)
+
+
+def _residual(measured: str, timesteps: int, time_limit: float, **env: Any) -> Recipe:
+    return Recipe(algo="ppo", overrides={**_RESIDUAL_ENV, **env}, hyperparams=dict(_PPO),
+                  timesteps=timesteps, time_limit=time_limit, measured=measured,
+                  residual=dict(_RESIDUAL))
+
+
+_OBSTACLE_PLAIN = _recipes("TRAINING_NOTES.md, obstacle-v1 PPO (720 s: did not form)",
+                           "not measured: the keep-v1 SAC recipe", ppo_timesteps=10_000_000)
+
 #: scenario -> algorithm -> recipe; the first algorithm is the scenario's default.
 RECIPES: dict[str, dict[str, Recipe]] = {
     "keep-v1": _recipes("TRAINING_NOTES.md, keep-v1 PPO", "TRAINING_NOTES.md, keep-v1 SAC"),
     # reform-v1 formed only after ~6 M timesteps (5 M run + 5 M resumed): budget 10 M
     "reform-v1": _recipes("TRAINING_NOTES.md, reform-v1 PPO", "not measured: the keep-v1 SAC recipe",
                           ppo_timesteps=10_000_000),
-    "obstacle-v1": _recipes("not measured: the reform-v1 PPO recipe",
-                            "not measured: the keep-v1 SAC recipe", ppo_timesteps=10_000_000),
+    "obstacle-v1": {"ppo": _residual("TRAINING_NOTES.md, obstacle-v1 PPO residual on consensus",
+                                     3_000_000, 1200.0),
+                    "sac": _OBSTACLE_PLAIN["sac"]},
+}
+
+#: scenario -> variant name -> recipe (``--variant NAME``).
+VARIANTS: dict[str, dict[str, Recipe]] = {
+    "keep-v1": {"long-delay": _residual("TRAINING_NOTES.md, keep-v1 long delay, PPO residual on "
+                                        "consensus", 5_000_000, 1800.0, **LONG_DELAY)},
+    "obstacle-v1": {"plain": _OBSTACLE_PLAIN["ppo"]},
 }
 
 
-def recipe_for(scenario: str, algo: str | None = None) -> Recipe | None:
+def recipe_for(scenario: str, algo: str | None = None, variant: str | None = None) -> Recipe | None:
     """The recipe of ``scenario`` for ``algo`` (None: the scenario's default algorithm), or
-    None when there is none (generic ``baselines.train`` defaults)."""
+    None when there is none (generic ``baselines.train`` defaults). ``variant``: the named
+    variant of :data:`VARIANTS` instead (its algorithm must agree with ``algo``).
+
+    Raises:
+        ValueError: an unknown variant, or one whose algorithm is not ``algo``.
+    """
+    if variant is not None:
+        names = sorted(VARIANTS.get(scenario, {}))
+        if variant not in names:
+            raise ValueError(f"variant={variant!r}: {scenario} has the variants {names}")
+        rec = VARIANTS[scenario][variant]
+        if algo is not None and algo != rec.algo:
+            raise ValueError(f"variant={variant!r} of {scenario} is a {rec.algo} recipe, not {algo}")
+        return rec
     table = RECIPES.get(scenario)
     if not table:
         return None
@@ -116,6 +168,7 @@ class Settings:
     timesteps: int
     num_envs: int
     time_limit: float | None
+    residual: Any = None  # baselines.residual.ResidualSpec or None
 
 
 def add_recipe_arguments(p) -> None:
@@ -127,6 +180,16 @@ def add_recipe_arguments(p) -> None:
                    help="vecnormalize: VecNormalize statistics; scales: the policy divides by "
                         "uuv_env.observations.observation_scales (no statistics); raw: neither. "
                         "Default: the recipe's, else vecnormalize (raw with --no-normalize)")
+    p.add_argument("--variant", default=None, metavar="NAME",
+                   help="a named recipe variant of the scenario (baselines.recipes.VARIANTS): "
+                        "keep-v1 long-delay (PPO residual on consensus at a constant 0.7446 s "
+                        "delay), obstacle-v1 plain (PPO without the residual)")
+    p.add_argument("--residual", default=None, metavar="BASE",
+                   help="learn a residual on the scripted baseline BASE (e.g. consensus; "
+                        "baselines/residual.py), or 'none'. Default: the recipe's")
+    p.add_argument("--residual-scale", type=float, default=None, metavar="M_S2",
+                   help="acceleration (m/s^2) of a residual action of magnitude 1 (default: the "
+                        "recipe's, else 0.08)")
     p.add_argument("--no-curves", action="store_true",
                    help="skip learning_curve.csv/.png and the final deterministic evaluation")
 
@@ -134,7 +197,15 @@ def add_recipe_arguments(p) -> None:
 def resolve_settings(args, set_overrides: dict[str, Any]) -> Settings:
     """Merge the recipe of ``args.scenario`` / ``args.algo`` (none with ``--no-recipe`` or
     ``--resume``) with the explicit options: flags and ``--set`` win over the recipe."""
-    recipe = None if (args.no_recipe or args.resume) else recipe_for(args.scenario, args.algo)
+    from .residual import ResidualSpec
+
+    variant = getattr(args, "variant", None)
+    if variant is not None and (args.no_recipe or args.resume):
+        raise SystemExit(f"--variant {variant} contradicts --no-recipe / --resume")
+    try:
+        recipe = None if (args.no_recipe or args.resume) else recipe_for(args.scenario, args.algo, variant)
+    except ValueError as e:
+        raise SystemExit(f"--variant: {e}") from None
     algo = args.algo or (recipe.algo if recipe else "ppo")
     overrides = dict(recipe.overrides) if recipe else {}
     if args.action_mode or not recipe:
@@ -151,12 +222,27 @@ def resolve_settings(args, set_overrides: dict[str, Any]) -> Settings:
     hp: dict[str, Any] = dict(recipe.hyperparams) if recipe else {}
     if observations == "scales":
         hp["obs_scale"] = True
+    res = dict(recipe.residual) if recipe and recipe.residual else None
+    base = getattr(args, "residual", None)
+    if base is not None:
+        res = None if base == "none" else {**(res or {"scale": 0.08}), "base": base}
+    scale = getattr(args, "residual_scale", None)
+    if scale is not None:
+        if res is None:
+            raise SystemExit("--residual-scale needs a residual (--residual BASE or a residual recipe)")
+        res["scale"] = scale
+    if res is not None and args.resume:
+        raise SystemExit("--residual: a resumed run keeps its own residual (config.json)")
+    try:
+        residual = ResidualSpec.from_dict(res)
+    except ValueError as e:
+        raise SystemExit(f"--residual: {e}") from None
     return Settings(
         recipe=recipe, algo=algo, overrides=overrides, hyperparams=hp, observations=observations,
         timesteps=args.timesteps or (recipe.timesteps if recipe else 1_000_000),
         num_envs=args.num_envs or (recipe.num_envs if recipe else 8),
         time_limit=args.time_limit if args.time_limit is not None
-        else (recipe.time_limit if recipe else None))
+        else (recipe.time_limit if recipe else None), residual=residual)
 
 
 def scaled_extractor_kwargs(config) -> dict[str, Any]:

@@ -66,6 +66,8 @@ from uuv_env.extras import require_rl
 from .algorithms import ALGOS, DEFAULTS
 from .algorithms import make_model as _make_model
 from .recipes import add_recipe_arguments, resolve_settings
+from .residual import LABEL as RESIDUAL_LABEL
+from .residual import ResidualSpec, ResidualVecEnv, zero_action_head
 from .checkpoints import (ResumePoint, StopOnSignal, _episode_metrics_callback, _time_limit_callback,
                           checkpoint_callback, latest_checkpoint, prepare_out, progress, resume_point)
 from .model_io import (is_legacy_folder, is_model_folder, load_legacy, load_model_folder,
@@ -82,14 +84,21 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 # ------------------------------------------------------------------ environment and model
-def make_training_env(config: EnvConfig, num_envs: int, normalize: bool, norm_reward: bool,
-                      gamma: float = 0.99):
-    """``VecNormalize(VecMonitor(UUVVecEnv))`` (or without VecNormalize) for ``config``."""
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
+def _vec_env(config: EnvConfig, num_envs: int, residual: ResidualSpec | None):
+    """``UUVVecEnv`` of ``config``, or with a residual its :func:`baselines.residual.ResidualVecEnv`."""
     from uuv_env.vector import UUVVecEnv
 
-    venv = VecMonitor(UUVVecEnv(config=config, num_envs=num_envs))
+    return UUVVecEnv(config=config, num_envs=num_envs) if residual is None \
+        else ResidualVecEnv(config, num_envs, residual)
+
+
+def make_training_env(config: EnvConfig, num_envs: int, normalize: bool, norm_reward: bool,
+                      gamma: float = 0.99, residual: ResidualSpec | None = None):
+    """``VecNormalize(VecMonitor(UUVVecEnv))`` (or without VecNormalize) for ``config``; with
+    ``residual`` the actions are residuals on its scripted baseline (``baselines.residual``)."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    venv = VecMonitor(_vec_env(config, num_envs, residual))
     if normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma)
     return venv
@@ -128,13 +137,11 @@ def _settings(point: ResumePoint) -> dict[str, Any]:
 
 
 def _resume_model(point: ResumePoint, algo: str, config: EnvConfig, num_envs: int, normalize: bool,
-                  tensorboard: str | None, trust: bool):
+                  tensorboard: str | None, trust: bool, residual: ResidualSpec | None = None):
     """The model and (normalising) vector env to continue from ``point``; replay-buffer flag."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from uuv_env.vector import UUVVecEnv
-
-    venv = VecMonitor(UUVVecEnv(config=config, num_envs=num_envs))
+    venv = VecMonitor(_vec_env(config, num_envs, residual))
     if not point.legacy:
         model, _, stats = load_model_folder(point.source, venv=venv, training=True,
                                             load_replay_buffer=True, tensorboard_log=tensorboard)
@@ -164,7 +171,8 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
           command: str | None = None, print_metrics: bool = False,
           time_limit: float | None = None, resume: str | Path | None = None,
           save_replay_buffer: bool = False, overwrite: bool = False, trust: bool = False,
-          curves: bool = True, eval_seeds: tuple[int, ...] = tuple(range(1000, 1008))) -> Path:
+          curves: bool = True, eval_seeds: tuple[int, ...] = tuple(range(1000, 1008)),
+          residual: ResidualSpec | None = None) -> Path:
     """Train ``algo`` on ``scenario`` and save everything into ``out``; returns ``out``.
 
     Args:
@@ -196,6 +204,9 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         curves: write ``learning_curve.csv`` / ``.png`` (``baselines.curves``, with the
             consensus level) and evaluate the final model deterministically on ``eval_seeds``
             (``train_info.json``: ``consensus_formation_error_mean``, ``evaluation``).
+        residual: learn a residual on a scripted baseline (``baselines.residual``; "PPO residual
+            on consensus"): recorded in ``config.json`` as ``"residual"``, the policy's mean
+            action starts at exactly zero. Ignored with ``resume`` (the saved one is used).
 
     Raises:
         TrainingInterrupted: SIGINT / SIGTERM arrived; a checkpoint was saved first.
@@ -229,13 +240,15 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         scenario, algo, hp = saved["scenario"], settings["algo"], settings["hyperparams"]
         num_envs, normalize = settings["num_envs"], settings["normalize"]
         config = config_from_dict(saved["config"])
+        residual = ResidualSpec.from_dict(saved.get("residual"))
         if overrides:
             extra = {k: v for k, v in _jsonable(overrides).items()
                      if _jsonable(getattr(config, k, None)) != v}
             if extra:
                 raise ValueError(f"--resume: overrides {extra} differ from {point.source}/config.json")
         overrides = {k: _tuples(v) for k, v in saved["overrides"].items()}
-        model, venv, replay_loaded = _resume_model(point, algo, config, num_envs, normalize, tb, trust)
+        model, venv, replay_loaded = _resume_model(point, algo, config, num_envs, normalize, tb, trust,
+                                                   residual)
         model.set_random_seed(seed)  # reseeds the env: environment b starts from seed + b
         model._last_obs = None  # the saved last observation belongs to the parent's env: reset
     else:
@@ -245,8 +258,13 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             overrides["shaping_gamma"] = float(hp["gamma"])  # Phi's discount = the learner's
         config = make_config(scenario, **overrides)
         saved = {"scenario": scenario, "overrides": _jsonable(overrides), "config": config_to_dict(config)}
-        venv = make_training_env(config, num_envs, normalize, norm_reward=(algo == "ppo"), gamma=hp["gamma"])
+        if residual is not None:
+            saved["residual"] = residual.to_dict()
+        venv = make_training_env(config, num_envs, normalize, norm_reward=(algo == "ppo"), gamma=hp["gamma"],
+                                 residual=residual)
         model = _make_model(algo, venv, seed, hp, tb, config)
+        if residual is not None:
+            zero_action_head(model)  # start as the scripted baseline
     timesteps_before = int(model.num_timesteps)
     run_json = json.loads((out / "run.json").read_text()) if in_place else {}
     target = int(run_json["timesteps_target"]) if in_place else timesteps_before + int(timesteps)
@@ -303,6 +321,8 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             "num_slots": venv.num_envs, "normalize": normalize, "wall_time_s": round(wall, 2),
             "timesteps_per_s": round(done_now / wall, 1) if wall > 0 else None,
             "hyperparams": hp, "overrides": _jsonable(overrides), "started_utc": started,
+            "residual": None if residual is None else residual.to_dict(),
+            "policy_label": algo.upper() if residual is None else RESIDUAL_LABEL,
             "torch_threads": torch.get_num_threads(), "versions": _versions(),
             "time_limit_s": time_limit,
             "stopped_by_time_limit": bool(time_limit) and int(model.num_timesteps) < target,
@@ -322,8 +342,9 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         if curves:
             from .curves import run_figures
 
+            label = algo if residual is None else RESIDUAL_LABEL
             info.update(run_figures(model, config, venv if normalize else None, metrics.history, out,
-                                    f"{scenario} {algo}, seed {seed}", eval_seeds))
+                                    f"{scenario} {label}, seed {seed}", eval_seeds, residual))
         save_model_folder(out, model, algo, hp, saved, num_envs, venv if normalize else None,
                           replay_buffer=keep_buffer, extra={"train_info.json": info})
     venv.close()
@@ -465,7 +486,7 @@ def main(argv: list[str] | None = None) -> Path:
                     hyperparams=hp, command=command, print_metrics=args.print_metrics,
                     time_limit=st.time_limit, resume=args.resume,
                     save_replay_buffer=args.save_replay_buffer, overwrite=args.overwrite,
-                    trust=args.trust_pickle, curves=not args.no_curves)
+                    trust=args.trust_pickle, curves=not args.no_curves, residual=st.residual)
     except TrainingInterrupted as stop:
         print(stop, file=sys.stderr, flush=True)
         raise SystemExit(130 if stop.signal_name == "SIGINT" else 143) from None

@@ -48,7 +48,11 @@ def _ci(x: np.ndarray) -> tuple[float, float]:
 
 
 def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict:
+    from baselines.residual import LABEL, make_residual_core, residual_of
+    from baselines.train import _resolve_path
+
     model, config, stats = load_trained(path)  # no pickle: JSON + safetensors, manifest checked
+    residual = residual_of(_resolve_path(path))
     scenario = config.scenario
     full = make_config(scenario).max_cycles
     config = config.with_overrides(max_cycles=full, **(overrides or {}))
@@ -57,7 +61,8 @@ def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         default = make_config(scenario)  # the scenario's own config (thrust actions)
-        policies = {"learned": (SB3Policy(model, stats, config.num_vehicles), config),
+        learned_env = config if residual is None else make_residual_core(config, len(seeds), residual)
+        policies = {"learned": (SB3Policy(model, stats, config.num_vehicles), learned_env),
                     "consensus": (scripted_policy(default), default),
                     "consensus_same_config": (scripted_policy(config), config)}
     for name, (pol, cfg) in policies.items():
@@ -72,7 +77,8 @@ def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict
         }
     rows["ratio_mean_error"] = rows["learned"]["formation_error_mean"][0] / \
         rows["consensus"]["formation_error_mean"][0]
-    return {"model": path, "scenario": scenario, "seeds": [seeds[0], seeds[-1]],
+    extra = {} if residual is None else {"learned_label": LABEL, "residual": residual.to_dict()}
+    return {"model": path, "scenario": scenario, **extra, "seeds": [seeds[0], seeds[-1]],
             "max_cycles": full, "delay": config.delay, "delay_time": config.delay_time, **rows}
 
 
