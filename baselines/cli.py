@@ -68,6 +68,11 @@ def demo_env_and_policy(policy: str, scenario: str | None,
             raise ValueError(f"--scenario {scenario!r}: the model at {policy} was trained on "
                              f"{config.scenario!r}; omit --scenario or pass {config.scenario!r}")
         env = UUVFormationEnv(config=config, **overrides)
+        from .residual import make_residual_core, residual_of
+
+        residual = residual_of(path)
+        if residual is not None:  # PPO residual on consensus: the baseline runs underneath
+            env.core = make_residual_core(env.config, 1, residual)
         pol = SB3Policy(model, stats, config.num_vehicles)
         return env, pol.act
     from .factory import make_policy

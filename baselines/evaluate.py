@@ -294,6 +294,12 @@ def run_cell(spec: PolicySpec, scenario: str, comm: CommSetting, seeds: Sequence
     """
     policy, config = build_cell_policy(spec, scenario, comm, overrides or {}, trust)
     core = make_core(config, len(seeds))  # a trained model's decision period holds its actions
+    if spec.kind == "sb3" and spec.path is not None and spec.path.is_dir():
+        from .residual import make_residual_core, residual_of
+
+        residual = residual_of(spec.path)
+        if residual is not None:  # PPO residual on consensus: the baseline runs underneath
+            core = make_residual_core(config, len(seeds), residual)
     if spec.kind == "sb3":
         shape = getattr(policy.model.observation_space, "shape", None)
         if shape is not None and tuple(shape) != (core.layout.size,):

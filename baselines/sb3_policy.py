@@ -114,6 +114,8 @@ def sb3_label(path: Path) -> tuple[str, str | None]:
     own = path if path.is_dir() else path.parent
     saved = _read_json(own / "config.json") or _read_json(run / "config.json")
     algo = _read_json(own / "model.json").get("algo") or _read_json(run / "train_info.json").get("algo", "sb3")
+    if isinstance(saved.get("residual"), dict):  # baselines/residual.py
+        algo += f" residual on {saved['residual'].get('base', '?')}"
     try:
         shown = run.resolve().relative_to(Path.cwd()).as_posix()
     except ValueError:

@@ -147,6 +147,12 @@ def test_residual_training_run_records_and_reuses_the_residual(tmp_path):
     cmp = compare_with_consensus(out, [1])
     assert cmp["learned_label"] == "PPO residual on consensus"
     assert np.isfinite(cmp["learned"]["formation_error_mean"]["mean"])
+    from baselines.cli import demo_env_and_policy
+    from baselines.sb3_policy import sb3_label
+
+    env, _ = demo_env_and_policy(str(out), None, {})
+    assert isinstance(env.core, ResidualCore) and env.core.spec == ResidualSpec(scale=0.05)
+    assert "residual on consensus" in sb3_label(out)[0]
     for argv in (["--variant", "nope"], ["--residual", "pid"], ["--variant", "plain", "--residual-scale", "1"]):
         with pytest.raises(SystemExit):
             main(["--scenario", "obstacle-v1", "--out", str(tmp_path / "x"), *argv])
