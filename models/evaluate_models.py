@@ -3,12 +3,14 @@
 Usage: ``python -m models.evaluate_models [--seeds 20] [--first-seed 10000] [models/keep-v0 ...]``
 
 For each model directory: the episode is the model's saved config with ``max_cycles`` of the
-*scenario* (the full episode, even if training used shorter ones) and the default comm setting;
+*scenario* (the full episode, even if training used shorter ones) and its own comm setting;
 the learned policy (deterministic, VecNormalize observation statistics) and the tuned consensus
 controller with avoidance (``baselines.avoidance.scripted_policy``) run on the same seeds
 through ``baselines.policies.run_batched``: ``consensus`` on the scenario's own default config
-(the comparator; the same physics, delay and episodes), ``consensus_same_config`` on the model's
-config (its action parametrisation, e.g. ``accel_max``), for reference. Prints the episode-mean
+with the model's communication setting (the comparator; the same physics, delay and episodes),
+``consensus_same_config`` on the model's config (its action parametrisation, e.g.
+``accel_max``), for reference. A residual model ("PPO residual on consensus",
+``baselines/residual.py``) runs with its scripted baseline underneath. Prints the episode-mean
 and final formation error (mean and 95 % CI over seeds), collisions and minimum separation.
 """
 
@@ -24,6 +26,11 @@ import numpy as np
 from baselines.policies import BatchPolicy, run_batched
 from baselines.train import load_trained
 from uuv_env import make_config
+
+
+#: EnvConfig fields of the communication setting: the comparator runs with the model's own
+#: (a model trained at a long delay is compared with consensus at that delay).
+COMM_KEYS = ("delay", "delay_time", "delay_jitter", "packet_loss")
 
 
 class SB3Policy(BatchPolicy):
@@ -60,7 +67,8 @@ def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict
     from baselines.avoidance import scripted_policy
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        default = make_config(scenario)  # the scenario's own config (thrust actions)
+        # the scenario's own config (thrust actions) with the model's communication setting
+        default = make_config(scenario, **{k: getattr(config, k) for k in COMM_KEYS})
         learned_env = config if residual is None else make_residual_core(config, len(seeds), residual)
         policies = {"learned": (SB3Policy(model, stats, config.num_vehicles), learned_env),
                     "consensus": (scripted_policy(default), default),

@@ -156,3 +156,25 @@ def test_residual_training_run_records_and_reuses_the_residual(tmp_path):
     for argv in (["--variant", "nope"], ["--residual", "pid"], ["--variant", "plain", "--residual-scale", "1"]):
         with pytest.raises(SystemExit):
             main(["--scenario", "obstacle-v1", "--out", str(tmp_path / "x"), *argv])
+
+
+def test_learning_record_copies_the_curve_and_keeps_the_essentials(tmp_path):
+    """Catches a record that drops the command or the evaluation, copies the wrong files, or
+    accepts a path as the name or a run without curves."""
+    from baselines.learning_record import record
+
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "train_info.json").write_text(json.dumps({"command": "c", "evaluation": {"m": 1},
+                                                     "episode_metrics_history": [1, 2]}))
+    (run / "learning_curve.csv").write_text("a,b\n1,2\n")
+    (run / "learning_curve.png").write_bytes(b"png")
+    kept = record(run, "x_s0", tmp_path / "out")
+    assert kept == {"command": "c", "evaluation": {"m": 1}}
+    assert (tmp_path / "out" / "x_s0.csv").read_text() == "a,b\n1,2\n"
+    assert json.loads((tmp_path / "out" / "x_s0.json").read_text()) == kept
+    with pytest.raises(ValueError, match="name"):
+        record(run, "a/b", tmp_path / "out")
+    (run / "learning_curve.png").unlink()
+    with pytest.raises(FileNotFoundError, match="learning_curve.png"):
+        record(run, "y", tmp_path / "out")
