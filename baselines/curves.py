@@ -27,16 +27,26 @@ CSV_KEYS = ("timesteps", "wall_time_s", "formation_error_mean", "formation_error
             "min_separation_episode")
 
 
+#: EnvConfig fields of the communication setting that the consensus level is measured with
+#: (a run trained at a long delay is drawn against consensus at that delay).
+COMM_KEYS = ("delay", "delay_time", "delay_jitter", "packet_loss")
+
+
 def consensus_level(config: EnvConfig, seeds: Sequence[int] = tuple(range(8))) -> float:
     """Mean episode-mean formation error (m) of ``make_policy("consensus")`` on ``config``'s
-    scenario with its shipped defaults (every control period, no shaping; ``max_cycles`` as in
-    ``config``), over ``seeds``."""
+    scenario with its shipped defaults (every control period, no shaping; ``max_cycles`` and
+    the communication setting :data:`COMM_KEYS` as in ``config``), over ``seeds``."""
+    import warnings
+
     from baselines.factory import make_policy
     from baselines.policies import run_batched
     from uuv_env import make_config
 
-    base = make_config(config.scenario, max_cycles=config.max_cycles)
-    run = run_batched(make_policy("consensus", base), base, list(seeds))
+    comm = {k: getattr(config, k) for k in COMM_KEYS}
+    base = make_config(config.scenario, max_cycles=config.max_cycles, **comm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # beyond the delay margin the baseline warns, as it should
+        run = run_batched(make_policy("consensus", base), base, list(seeds))
     return float(np.mean(run.summary["formation_error_mean"]))
 
 

@@ -92,7 +92,8 @@ def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict
 
 def main(argv=None) -> None:
     p = argparse.ArgumentParser()
-    p.add_argument("models", nargs="*", default=["models/keep-v0", "models/reform-v0"])
+    p.add_argument("models", nargs="*", default=["models/keep-v0", "models/reform-v0", "models/obstacle-v1",
+                                                 "models/keep-v1-long-delay"])
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--first-seed", type=int, default=10_000)
     p.add_argument("--json", default=None, help="write the results here")

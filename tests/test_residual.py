@@ -178,3 +178,17 @@ def test_learning_record_copies_the_curve_and_keeps_the_essentials(tmp_path):
     (run / "learning_curve.png").unlink()
     with pytest.raises(FileNotFoundError, match="learning_curve.png"):
         record(run, "y", tmp_path / "out")
+
+
+def test_consensus_level_uses_the_run_delay():
+    """Catches a learning curve drawn against consensus at the default delay for a run trained
+    at a long one (the level must follow the run's communication setting)."""
+    from baselines.curves import consensus_level
+
+    cfg = make_config("keep-v1", max_cycles=100)
+    long = cfg.with_overrides(delay="constant", delay_time=0.7446, action_mode="accel", accel_max=1.0)
+    base = make_config("keep-v1", max_cycles=100, delay="constant", delay_time=0.7446)
+    want = float(np.mean(run_batched(_quiet_policy("consensus", base), base, [0, 1]).summary[
+        "formation_error_mean"]))
+    assert consensus_level(long, [0, 1]) == want
+    assert consensus_level(long, [0, 1]) != consensus_level(cfg, [0, 1])
