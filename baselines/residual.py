@@ -162,13 +162,14 @@ def residual_of(run: str | Path) -> ResidualSpec | None:
     return ResidualSpec.from_dict(json.loads(path.read_text()).get("residual"))
 
 
-def ResidualVecEnv(config: EnvConfig, num_envs: int, spec: ResidualSpec):
+def ResidualVecEnv(config: EnvConfig, num_envs: int, spec: ResidualSpec | None):
     """A :class:`uuv_env.vector.UUVVecEnv` whose core is a :class:`ResidualCore` (SB3 slots,
-    seeding and auto-reset unchanged)."""
+    seeding and auto-reset unchanged); with ``spec`` None the plain ``UUVVecEnv``."""
     from uuv_env.vector import UUVVecEnv
 
     venv = UUVVecEnv(config=config, num_envs=num_envs)
-    venv.core = ResidualCore(venv.config, num_envs=num_envs, spec=spec)
+    if spec is not None:
+        venv.core = ResidualCore(venv.config, num_envs=num_envs, spec=spec)
     return venv
 
 

@@ -33,8 +33,9 @@ total timesteps (a PPO rollout cut short is collected again; the episodes in pro
 Scenarios with a measured recipe (``baselines/recipes.py``: keep-v1, reform-v1, obstacle-v1)
 start from it unless ``--no-recipe``: algorithm, a 0.5 s decision period, potential-based
 shaping, ``accel_max=0.08``, network, ``log_std_init``, budget, and observations scaled inside
-the policy instead of VecNormalize; explicit flags and ``--set`` override it. Every run also
-writes ``learning_curve.csv`` / ``learning_curve.png`` (formation error against timesteps and
+the policy instead of VecNormalize; explicit flags and ``--set`` override it (obstacle-v1: a PPO
+residual on consensus, ``baselines/residual.py``; ``--variant NAME``: ``recipes.VARIANTS``).
+Every run also writes ``learning_curve.csv`` / ``learning_curve.png`` (formation error against timesteps and
 wall time, with the consensus baseline's level) and evaluates the final model deterministically
 (``baselines/curves.py``; ``--no-curves`` skips both).
 
@@ -84,21 +85,13 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 # ------------------------------------------------------------------ environment and model
-def _vec_env(config: EnvConfig, num_envs: int, residual: ResidualSpec | None):
-    """``UUVVecEnv`` of ``config``, or with a residual its :func:`baselines.residual.ResidualVecEnv`."""
-    from uuv_env.vector import UUVVecEnv
-
-    return UUVVecEnv(config=config, num_envs=num_envs) if residual is None \
-        else ResidualVecEnv(config, num_envs, residual)
-
-
 def make_training_env(config: EnvConfig, num_envs: int, normalize: bool, norm_reward: bool,
                       gamma: float = 0.99, residual: ResidualSpec | None = None):
     """``VecNormalize(VecMonitor(UUVVecEnv))`` (or without VecNormalize) for ``config``; with
     ``residual`` the actions are residuals on its scripted baseline (``baselines.residual``)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = VecMonitor(_vec_env(config, num_envs, residual))
+    venv = VecMonitor(ResidualVecEnv(config, num_envs, residual))
     if normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=norm_reward, gamma=gamma)
     return venv
@@ -141,7 +134,7 @@ def _resume_model(point: ResumePoint, algo: str, config: EnvConfig, num_envs: in
     """The model and (normalising) vector env to continue from ``point``; replay-buffer flag."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    venv = VecMonitor(_vec_env(config, num_envs, residual))
+    venv = VecMonitor(ResidualVecEnv(config, num_envs, residual))
     if not point.legacy:
         model, _, stats = load_model_folder(point.source, venv=venv, training=True,
                                             load_replay_buffer=True, tensorboard_log=tensorboard)
