@@ -27,26 +27,42 @@ CSV_KEYS = ("timesteps", "wall_time_s", "formation_error_mean", "formation_error
             "min_separation_episode")
 
 
+#: EnvConfig fields of the communication setting that the consensus level is measured with
+#: (a run trained at a long delay is drawn against consensus at that delay).
+COMM_KEYS = ("delay", "delay_time", "delay_jitter", "packet_loss")
+
+
 def consensus_level(config: EnvConfig, seeds: Sequence[int] = tuple(range(8))) -> float:
     """Mean episode-mean formation error (m) of ``make_policy("consensus")`` on ``config``'s
-    scenario with its shipped defaults (every control period, no shaping; ``max_cycles`` as in
-    ``config``), over ``seeds``."""
+    scenario with its shipped defaults (every control period, no shaping; ``max_cycles`` and
+    the communication setting :data:`COMM_KEYS` as in ``config``), over ``seeds``."""
+    import warnings
+
     from baselines.factory import make_policy
     from baselines.policies import run_batched
     from uuv_env import make_config
 
-    base = make_config(config.scenario, max_cycles=config.max_cycles)
-    run = run_batched(make_policy("consensus", base), base, list(seeds))
+    comm = {k: getattr(config, k) for k in COMM_KEYS}
+    base = make_config(config.scenario, max_cycles=config.max_cycles, **comm)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # beyond the delay margin the baseline warns, as it should
+        run = run_batched(make_policy("consensus", base), base, list(seeds))
     return float(np.mean(run.summary["formation_error_mean"]))
 
 
 def evaluate_deterministic(model: Any, config: EnvConfig, seeds: Sequence[int],
-                           vecnormalize: Any = None) -> dict[str, Any]:
+                           vecnormalize: Any = None, residual: Any = None) -> dict[str, Any]:
     """Run ``model.predict(deterministic=True)`` on ``config`` (with its decision period), one
-    episode per seed, batched; returns the per-seed and mean team metrics."""
+    episode per seed, batched; returns the per-seed and mean team metrics. ``residual`` (a
+    :class:`baselines.residual.ResidualSpec`): the actions are residuals on its baseline."""
     from uuv_env.decision import make_core
 
-    core = make_core(config, len(seeds))
+    if residual is None:
+        core = make_core(config, len(seeds))
+    else:
+        from .residual import make_residual_core
+
+        core = make_residual_core(config, len(seeds), residual)
     obs = core.reset(list(seeds))
     b, n = core.num_envs, core.n
     done = np.zeros(b, bool)
@@ -112,7 +128,7 @@ def write_curves(history: list[dict[str, float]], out: Path, baseline: float | N
 
 
 def run_figures(model, config: EnvConfig, vecnormalize, history: list[dict[str, float]], out: Path,
-                  title: str, eval_seeds: tuple[int, ...]) -> dict[str, Any]:
+                title: str, eval_seeds: tuple[int, ...], residual: Any = None) -> dict[str, Any]:
     """Write the learning curves with the consensus level (on ``eval_seeds``) and evaluate the
     final model deterministically; returns the ``train_info.json`` entries."""
     level = consensus_level(config, eval_seeds)
@@ -120,7 +136,7 @@ def run_figures(model, config: EnvConfig, vecnormalize, history: list[dict[str, 
     if vecnormalize is not None:
         vecnormalize.training = False
     t0 = time.perf_counter()
-    ev = evaluate_deterministic(model, config, eval_seeds, vecnormalize)
+    ev = evaluate_deterministic(model, config, eval_seeds, vecnormalize, residual)
     ev["wall_time_s"] = round(time.perf_counter() - t0, 2)
     mean = ev["mean"]["formation_error_mean"]
     return {"consensus_formation_error_mean": level, "evaluation": ev,
