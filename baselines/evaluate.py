@@ -1,6 +1,8 @@
 """Evaluate policies x scenarios x seeds x communication settings on identical episodes.
 
-The default invocation is the main comparison of learned and scripted policies::
+The default invocation is the main comparison of learned and scripted policies (the v1
+scenarios; consensus with IACO reassignment against the shipped models, 20 seeds, three
+delay settings)::
 
     python -m baselines.evaluate            # or: uuv-env evaluate
     python -m baselines.evaluate --scenarios keep-v0 reform-v0 \\
@@ -86,7 +88,8 @@ __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "
 
 #: config fields a cell sets on every policy (also on an SB3 model's saved config)
 CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
-DEFAULT_POLICIES = ("random", "consensus", "consensus:iaco", "models")
+DEFAULT_SCENARIOS = ("keep-v1", "reform-v1", "obstacle-v1")
+DEFAULT_POLICIES = ("consensus:iaco", "models")
 DEFAULT_DELAYS = ("none", "default", "1.5margin")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
@@ -398,7 +401,7 @@ def _applies(spec: PolicySpec, scenario: str, specs: Sequence[PolicySpec], notes
     return True
 
 
-def evaluate(scenarios: Sequence[str] = ("keep-v0", "reform-v0"),
+def evaluate(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
              policies: Sequence[str] = DEFAULT_POLICIES,
              seeds: Sequence[int] = range(FIRST_SEED, FIRST_SEED + 20),
              delays: Sequence[str] = DEFAULT_DELAYS, losses: Sequence[float] = (0.0,),
@@ -445,7 +448,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="python -m baselines.evaluate",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--scenarios", nargs="+", default=None,
-                    help="default keep-v0 reform-v0 (planner mode: reform-v1 obstacle-v1)")
+                    help=f"default {' '.join(DEFAULT_SCENARIOS)} (planner mode: reform-v1 obstacle-v1)")
     ap.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
                     help="random | consensus | consensus:PLANNER | models | PATH (SB3 runs)")
     ap.add_argument("--planners", nargs="*", default=None,
@@ -493,7 +496,7 @@ def main(argv: list[str] | None = None) -> EvalResult:
     threads_from_command_line(args.threads)
     planner_mode = args.planners is not None
     planners = (args.planners or list(ALL_PLANNERS)) if planner_mode else []
-    scenarios = args.scenarios or (["reform-v1", "obstacle-v1"] if planner_mode else ["keep-v0", "reform-v0"])
+    scenarios = args.scenarios or (["reform-v1", "obstacle-v1"] if planner_mode else list(DEFAULT_SCENARIOS))
     count = args.seeds if args.seeds is not None else (10 if planner_mode else 20)
     seeds = list(range(args.first_seed, args.first_seed + count))
     delays = args.delays or (["default"] if planner_mode else list(DEFAULT_DELAYS))
