@@ -131,3 +131,27 @@ def test_reform_events_need_the_period_with_send_steps():
     with pytest.raises(ValueError, match="control_period"):
         core.reform_events.apply(core.state, core.time(), core.known, core._planner_rngs,
                                  sent=core.channel.held)
+
+
+def test_leader_picture_places_unheard_vehicles_at_their_slots():
+    """Catches the leader planning from reset positions (3-5 m off the slots) for the vehicles it
+    has not heard from yet: at 10 s into the first TDMA frame only vehicles 1 and 2 have been
+    heard; the others must be placed at their slots now, the heard ones from their messages."""
+    cfg = _cfg()
+    core = Core(cfg, 1)
+    core.reset(seeds=[0])
+    for _ in range(100):
+        core.step(np.zeros((1, cfg.num_vehicles, 2), np.float32))
+    ev = core.reform_events
+    ev._sent, ev._period = core.channel.held, cfg.control_period
+    held = core.channel.held[0, ev.leader]
+    unheard = np.flatnonzero(held == 0)
+    unheard = unheard[unheard != ev.leader]
+    assert 5 <= len(unheard) < cfg.num_vehicles - 1, held
+    pic = ev._leader_picture(core.state, core.known, np.array([0]))[0]
+    slots = core.slots_world()[0]
+    np.testing.assert_allclose(pic[unheard], slots[unheard], atol=1e-9)
+    heard = np.flatnonzero(held > 0)
+    assert len(heard) >= 1
+    assert np.abs(pic[heard] - slots[heard]).max() > 0.1  # from their messages, not the slots
+    np.testing.assert_allclose(pic[ev.leader], core.state.phys[:2, 0, ev.leader])

@@ -11,9 +11,12 @@ differ. The reform events then place every sender where its message puts it *in 
 frame at the message's send time*, carried to now with the reference (the sender is taken to hold
 its place in the moving formation): a 34 s old position read in today's formation frame would
 put a vehicle 40 m behind where it sails, scramble the assignment and delay a state-based event
-by a frame. Without the link layer (ideal broadcast, delays of a few control periods) the
-picture is the positions as received, read in the formation frame now (the v1 convention,
-pinned by ``tests/data/v1_digests.json``).
+by a frame. A vehicle the leader has not heard from since the reset (its held message is the
+reset state, send step 0: under TDMA the vehicles late in the frame at an event early in the
+first frame) is placed at its slot now, where it was told to be: its reset position, 3-5 m off
+its slot, mis-ordered the planned single file of ``obstacle-real-v1``. Without the link layer
+(ideal broadcast, delays of a few control periods) the picture is the positions as received,
+read in the formation frame now (the v1 convention, pinned by ``tests/data/v1_digests.json``).
 """
 
 from __future__ import annotations
@@ -85,7 +88,12 @@ class ReformEvents:
         its own now, the others from its latest (delayed) messages."""
         view = known()[envs, self.leader, :, :2].astype(np.float64)
         if self._sent is not None:
-            view = self._carried(view, envs, st.step[envs] * self._period)
+            now = st.step[envs] * self._period
+            view = self._carried(view, envs, now)
+            unheard = self._sent[envs, self.leader] == 0  # (E, N): only the reset message held
+            if unheard.any():  # told its slot at reset: it is taken to sail there
+                slots = self.scenario.reference(now).slots(st.delta[envs])[0]
+                view = np.where(unheard[..., None], slots, view)
         view[:, self.leader] = st.phys[:2, envs, self.leader].T
         return view
 

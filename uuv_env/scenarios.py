@@ -410,7 +410,10 @@ class ObstacleScenarioReal(ObstacleScenarioV1):
     Version history: v1 first version; v1, revised: the leader's reform picture is carried from
     each message's send time (before, its 34 s old positions read in the formation frame of the
     event time put the column up to 40 m back, fired the final event at 160 s instead of 125 s
-    and scrambled the assignment; ``tests/data/v1_digests.json`` pins the revised trajectory).
+    and scrambled the assignment); v1, revised again: a vehicle the leader has not heard from
+    since the reset is planned at its slot, not at its reset position (the column event at 20 s
+    falls in the first TDMA frame, before vehicles 5-8 have sent; their reset positions crossed
+    two vehicles' paths). ``tests/data/v1_digests.json`` pins the revised trajectory.
     """
 
 
