@@ -219,4 +219,5 @@ def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs
     avoidance = avoidance or ObstacleAvoidance()
     kwargs.pop("separation_age", None)  # SlowLinkConsensus only
     kwargs.pop("approach_error", None)
+    kwargs.pop("approach_error_along", None)
     return ConsensusPolicy.tuned(config, avoidance=avoidance, **kwargs)

@@ -16,9 +16,13 @@ while slots move at constant velocity). :class:`SlowLinkConsensus` therefore
   change (a reform event moves every slot; an older message's error refers to the old slots).
   Until a fresh leader message arrives a follower has no estimate of its error and holds its
   slot velocity: **dead reckoning** between updates (its own error rate is measured);
-- saturates the tracked error at ``approach_error`` (2.5 m), so a vehicle closes on its slot
-  at no more than 0.56 m/s relative to the formation: without it, vehicles 20-30 m from a new
-  slot ran at the 2.5 m/s speed limit past others whose positions they had not heard for 20 s;
+- saturates the tracked error in an ellipse, ``approach_error_along`` (3 m) along the slot's
+  track and ``approach_error`` (2.5 m) across it, so a vehicle closes on its slot at no more than
+  0.67 m/s along the track and 0.56 m/s across it, relative to the formation: without it,
+  vehicles 20-30 m from a new slot ran at the 2.5 m/s speed limit past others whose positions
+  they had not heard for 20 s; with 2.5 m both ways the vehicle given the head of the single file
+  (24 m ahead of the reference) reached it only in the gap and passed the vehicle next to it
+  there;
 - passes obstacles on the side of its slot (``ObstacleAvoidance(side="slot")``): a vehicle still
   re-ordering when the sonar first shows an obstacle otherwise commits to the side it happens
   to be on and sails round the outside of it, 30 m from its slot;
@@ -34,10 +38,15 @@ at delivery, 4.8 s, plus half a period) 4.85 s, so no gain makes the coupled law
 pinning law has no delayed term in its loop: the own state is current, and the estimate of the
 own error from a leader's message is exact in straight motion whatever the age.
 
-Measured on obstacle-real-v1 (seeds 0-19; ``tests/test_realism_baseline.py`` runs 0-5): 20/20
-formed, the final re-formation in 44 s on average, 2 contacts in the 20 episodes (a pair crossing while the
-single file forms, 17 s after the last message of each other; a vehicle passing the leader in
-the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture read
+Measured on obstacle-real-v1 (``python -m baselines.evaluate_link``; ``tests/test_realism_baseline.py``
+runs seeds 0-5): seeds 0-19 and 10000-10019 40/40 formed, no contact, the final re-formation in
+46 s on average; on seeds 20-59 40/40 formed and 2 contacts (the leader and the vehicle next to
+it in the file, passing each other before the gap while one of them still waits for a leader
+message sent after the column event). With the round 2.5 m saturation (and the leader's plan of
+``uuv_env/events.py`` placing unheard vehicles at their slots) 2 contacts on seeds 0-19 and
+10000-10019, 5 on seeds 20-59; before the unheard vehicles were placed at their slots 4 on seeds
+0-19 and 10000-10019 (a pair crossing while the single file forms, a vehicle passing the leader
+in the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture read
 in today's formation frame: ``uuv_env/events.py``) 0 of 3 formed with 15 contacts.
 """
 
@@ -51,7 +60,7 @@ from .consensus import ConsensusPolicy
 from .information import fill_relative
 from .policies import decode_world
 
-__all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR"]
+__all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
 
 #: Saturation (m) of the tracked slot error: 2.5 m gives a closing speed of 0.56 m/s with the
 #: tuned gains (gamma 1.5, pinning 0.5). From a sweep on obstacle-real-v1 (20 seeds, side="slot"
@@ -59,6 +68,13 @@ __all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR"]
 #: formed (the single file is not formed before the gap), 1.5 m 17/20, 2.0 m, 2.5 m and 3.0 m
 #: 20/20 with 2, 2 and 4 contacts in the 20 episodes.
 APPROACH_ERROR = 2.5
+
+#: Saturation (m) of the tracked slot error along the slot's track (``APPROACH_ERROR`` applies
+#: across it): 3.0 m closes along the track at 0.67 m/s. From a sweep on obstacle-real-v1 (seeds
+#: 0-19 and 10000-10019, contacts in the 40 episodes, every one formed): 2.5 m 2, 2.75 m 1,
+#: 3.0 m 0, 3.5 m 4; the round saturation at 3.0 m 4 and at 3.5 m 33 (the leader falls back
+#: through the file into the vehicle behind it after the final event).
+APPROACH_ERROR_ALONG = 3.0
 
 _FAR = 1e4  # m: where a neighbour whose message is too old is put for the separation field
 
@@ -82,31 +98,46 @@ class SlowLinkConsensus(ConsensusPolicy):
     Args:
         separation_age: messages older than this (s) do not feed the separation field; None
             = every message does (its position carried to now with its velocity).
-        approach_error: saturation (m) of the tracked slot error in the pinning and damping
-            terms, so that the steady approach speed towards the slot is at most
-            ``approach_speed`` (see :meth:`approach_speed`); None = no saturation.
+        approach_error: saturation (m) of the tracked slot error across the slot's track in
+            the pinning and damping terms, so that the steady approach speed towards the slot
+            is at most ``approach_speed`` (see :meth:`approach_speed`); None = no saturation.
+        approach_error_along: the saturation (m) along the slot's track (an ellipse with
+            ``approach_error`` across); None = a round saturation at ``approach_error``.
     """
 
     def __init__(self, config, separation_age: float | None = 4.0,
-                 approach_error: float | None = APPROACH_ERROR, **kwargs) -> None:
+                 approach_error: float | None = APPROACH_ERROR,
+                 approach_error_along: float | None = APPROACH_ERROR_ALONG, **kwargs) -> None:
         kwargs.update(coupling=0.0, variant="current", warn=False)
         super().__init__(config, **kwargs)
         if approach_error is not None and not approach_error > 0:
             raise ValueError(f"approach_error={approach_error!r}: expected None or a positive "
                              "slot error (m)")
+        if approach_error_along is not None and not approach_error_along > 0:
+            raise ValueError(f"approach_error_along={approach_error_along!r}: expected None or a "
+                             "positive slot error (m)")
         self.separation_age = separation_age
         self.approach_error = approach_error
+        self.approach_error_along = approach_error if approach_error_along is None else approach_error_along
         self._offset: np.ndarray | None = None  # last design seen (B, N, N-1, 2)
         self._since: np.ndarray | None = None  # (B, N) s since the design last changed
 
     @property
     def approach_speed(self) -> float:
-        """Steady closing speed (m/s) on the slot under the saturated pinning law: with
-        ``e' = -beta e_sat / (gamma (1 + beta))`` at the saturation (inf without one)."""
-        if self.approach_error is None:
+        """Steady closing speed (m/s) on the slot across its track under the saturated pinning
+        law: with ``e' = -beta e_sat / (gamma (1 + beta))`` at the saturation (inf without one)."""
+        return self._closing(self.approach_error)
+
+    @property
+    def approach_speed_along(self) -> float:
+        """Steady closing speed (m/s) on the slot along its track (as :attr:`approach_speed`)."""
+        return self._closing(self.approach_error_along)
+
+    def _closing(self, saturation: float | None) -> float:
+        if saturation is None:
             return float("inf")
         b, g = self.pinning_gain, self.gamma
-        return b * self.approach_error / (g * (1.0 + b))
+        return b * saturation / (g * (1.0 + b))
 
     def reset(self, seed=None, mask: np.ndarray | None = None) -> None:
         super().reset(seed, mask)
@@ -117,10 +148,18 @@ class SlowLinkConsensus(ConsensusPolicy):
             self._offset[np.asarray(mask, bool)] = np.nan
 
     def feedback(self, w, eh: np.ndarray, ehd: np.ndarray) -> np.ndarray:
-        """The pinning law on the error saturated at ``approach_error`` (its norm)."""
+        """The pinning law on the error saturated in the ellipse of semi-axes
+        ``approach_error_along`` (along the slot's track) and ``approach_error`` (across it),
+        its direction kept."""
         if self.approach_error is not None:
-            norm = np.sqrt(np.sum(eh * eh, axis=-1, keepdims=True))
-            eh = eh * np.minimum(1.0, self.approach_error / np.maximum(norm, 1e-12))
+            sv = w.slot_velocity
+            speed = np.sqrt(np.sum(sv * sv, axis=-1, keepdims=True))
+            t_hat = np.where(speed > 1e-6, sv / np.maximum(speed, 1e-6), w.heading)
+            along = np.sum(eh * t_hat, axis=-1, keepdims=True)
+            across = eh - along * t_hat
+            size = np.sqrt((along / self.approach_error_along) ** 2
+                           + np.sum(across * across, axis=-1, keepdims=True) / self.approach_error ** 2)
+            eh = eh * np.minimum(1.0, 1.0 / np.maximum(size, 1e-12))
         return super().feedback(w, eh, ehd)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:

@@ -1,6 +1,6 @@
 """The scripted baseline in obstacle-real-v1 (TDMA on the 80 bit/s modem, finned vehicle, sonar)
-and the pieces it rests on: the leader's reform picture carried to now under a scheduled link,
-the saturated approach and the slot-side obstacle passage.
+and the pieces it rests on: the leader's reform picture carried to now under a scheduled link
+(unheard vehicles at their slots), the saturated approach and the slot-side obstacle passage.
 
 Delay against margin: the tuned gains' consensus margin (leaders pinned) is 0.34 s, the TDMA
 frame 34.2 s and the env's effective delay (age at delivery 4.8 s plus half a period) 4.85 s;
@@ -50,13 +50,14 @@ def test_schedule_is_far_beyond_the_gains_margin():
 
 
 def test_obstacle_real_v1_forms(real_run):
-    """Catches a baseline that does not re-form on the slow link (0 of 3 formed, 15 contacts
-    before the saturated approach, slot-side passage and carried reform picture). Measured over
-    20 seeds: 20/20 formed, 2 contacts (seeds 0 and 12); over these 6 seeds 1 contact."""
+    """Catches a baseline that does not re-form on the slow link or touches (0 of 3 formed, 15
+    contacts before the saturated approach, slot-side passage and carried reform picture; 1
+    contact here, seed 0, before the unheard vehicles were planned at their slots). Measured over
+    seeds 0-19 and 10000-10019: 40/40 formed, no contact (``baselines/slow_link.py``)."""
     s = real_run.summary
     assert np.all(s["formed"]), s["formation_error"]
     assert np.all(s["formation_error"] < 0.5), s["formation_error"]
-    assert s["collisions"].sum() <= 1, s["collisions"]
+    assert s["collisions"].sum() == 0, s["collisions"]
 
 
 def test_obstacle_real_v1_final_event_fires_when_the_column_is_past(real_run):
@@ -93,19 +94,32 @@ def test_leader_picture_is_carried_with_the_formation():
 
 
 def test_approach_error_saturates_the_closing_speed(monkeypatch):
-    """Catches an unsaturated pinning term (a 20 m error asks for 4 m/s) and bad input."""
+    """Catches an unsaturated pinning term (a 20 m error asks for 4 m/s), a round saturation
+    where the ellipse (3 m along the slot's track, 2.5 m across) is asked for, and bad input."""
     from baselines.consensus import ConsensusPolicy
 
     cfg = _cfg()
-    pol = SlowLinkConsensus(cfg, approach_error=2.5, gamma=1.5, pinning_gain=0.5)
+    pol = SlowLinkConsensus(cfg, approach_error=2.5, approach_error_along=3.0, gamma=1.5,
+                            pinning_gain=0.5)
     assert pol.approach_speed == pytest.approx(0.5 * 2.5 / (1.5 * 1.5))
+    assert pol.approach_speed_along == pytest.approx(0.5 * 3.0 / (1.5 * 1.5))
     seen = []
     monkeypatch.setattr(ConsensusPolicy, "feedback", lambda self, w, eh, ehd: seen.append(eh) or eh)
-    eh = np.array([[[-20.0, 0.0], [1.0, -1.0]]])
-    pol.feedback(None, eh, np.zeros_like(eh))
-    np.testing.assert_allclose(seen[0], [[[-2.5, 0.0], [1.0, -1.0]]])  # direction kept
+    w = _world(error=(0.0, 0.0), slot_velocity=(0.0, 1.2))  # the track along +y
+    for eh, want in (((0.0, -20.0), (0.0, -3.0)), ((20.0, 0.0), (2.5, 0.0)), ((1.0, -1.0), (1.0, -1.0))):
+        pol.feedback(w, np.array([[eh]]), np.zeros((1, 1, 2)))
+        np.testing.assert_allclose(seen[-1][0, 0], want)
+    pol.feedback(w, np.array([[[30.0, 30.0]]]), np.zeros((1, 1, 2)))
+    got = seen[-1][0, 0]
+    assert got[0] == pytest.approx(got[1])  # direction kept
+    assert (got[0] / 2.5) ** 2 + (got[1] / 3.0) ** 2 == pytest.approx(1.0)  # on the ellipse
+    round_ = SlowLinkConsensus(cfg, approach_error=2.5, approach_error_along=None)
+    round_.feedback(w, np.array([[[0.0, -20.0]]]), np.zeros((1, 1, 2)))
+    np.testing.assert_allclose(seen[-1][0, 0], [0.0, -2.5])
     with pytest.raises(ValueError, match="approach_error"):
         SlowLinkConsensus(cfg, approach_error=0.0)
+    with pytest.raises(ValueError, match="approach_error_along"):
+        SlowLinkConsensus(cfg, approach_error_along=-1.0)
 
 
 def test_slot_side_passage_aims_for_the_slot_side_before_the_obstacle():
