@@ -63,8 +63,9 @@ from .policies import decode_world
 __all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
 
 #: Saturation (m) of the tracked slot error: 2.5 m gives a closing speed of 0.56 m/s with the
-#: tuned gains (gamma 1.5, pinning 0.5). From a sweep on obstacle-real-v1 (20 seeds, side="slot"
-#: avoidance): no saturation 10/10 formed with 1-6 contacts per episode (10 seeds), 1.0 m 8/20
+#: tuned gains (gamma 1.5, pinning 0.5). From a sweep of the round saturation on obstacle-real-v1
+#: (20 seeds, side="slot" avoidance, before ``uuv_env/events.py`` placed unheard vehicles at their
+#: slots): no saturation 10/10 formed with 1-6 contacts per episode (10 seeds), 1.0 m 8/20
 #: formed (the single file is not formed before the gap), 1.5 m 17/20, 2.0 m, 2.5 m and 3.0 m
 #: 20/20 with 2, 2 and 4 contacts in the 20 episodes.
 APPROACH_ERROR = 2.5
