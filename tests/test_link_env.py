@@ -361,3 +361,18 @@ def test_unhashable_link_values_get_a_named_error(field, value):
 
     with pytest.raises(ValueError, match=field):
         make_env("keep-v1", **{field: value})
+
+
+@pytest.mark.parametrize("delay", ["none", "constant"])
+def test_periodic_broadcast_without_random_draws_delivers_every_period(delay):
+    """Catches the periodic broadcast failing when the config needs no random draws (no jitter,
+    no loss: no uniforms are drawn, and the loss test must then be skipped, not fed None), and
+    a broadcast every 0.5 s that delivers between its periods."""
+    core = _core(message_period=0.5, delay=delay, delay_time=0.2)
+    core.reset([0])
+    held = []
+    for _ in range(30):
+        core.step(np.zeros((1, core.config.num_vehicles, 2)))
+        held.append(core.channel.held[0, 1, 0])  # send step of vehicle 0's message at vehicle 1
+    sent = np.unique(np.array(held)[np.array(held) >= 0])
+    assert sent.size >= 4 and np.all(sent % 5 == 0)  # only messages of the 0.5 s period

@@ -257,5 +257,6 @@ class LinkLayer:
         d = np.minimum(np.ceil((seconds + self.duration) / self.period - _EPS).astype(np.int64), depth - 1)
         candidate = step[:, None, None] - d
         delivered = (link > 0) & (candidate % self.message_steps == 0) & (candidate >= 0)
-        delivered &= ~acoustics.packet_lost(u_loss, self.loss(dist))
+        if u_loss is not None:  # None: no loss configured, so no draws were made
+            delivered &= ~acoustics.packet_lost(u_loss, self.loss(dist))
         return np.where(delivered & (candidate > held), candidate, held).astype(np.int32)
