@@ -16,7 +16,9 @@ vehicle-vehicle separation field; the same policy as ``make_policy("consensus")`
 ``consensus:PLANNER`` with the config override ``planner=PLANNER`` (``exact``, ``fixed``, and
 from ``baselines.assignment`` ``iaco``, ``iaco-2opt``, ``aco``, ``pso``, ``greedy``; not repeated
 where the scenario never plans); ``consensus-bare[:PLANNER]`` = ``ConsensusPolicy.tuned``
-alone, without any avoidance term; ``scripted[:PLANNER]`` is an alias of ``consensus``;
+alone, without any avoidance term; ``pinning[:PLANNER]`` = leaders-only pinning
+(``baselines.slow_link.pinning_policy``: no follower-follower coupling, each vehicle tracks its
+own estimated slot error); ``scripted[:PLANNER]`` is an alias of ``consensus``;
 a path: every ``baselines.train`` model folder under it (``model.json``, ``config.json``, ...;
 or an SB3 ``.zip``, with ``--trust-pickle``) on the scenario it was trained on (a ``.zip``
 without a ``config.json`` on every scenario of the grid), with its saved config (action
@@ -198,7 +200,7 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
     for s in specs:
         if s == "random":
             out.append(PolicySpec("random", "random"))
-        elif s.partition(":")[0] in ("consensus", "scripted", "consensus-bare"):
+        elif s.partition(":")[0] in ("consensus", "scripted", "consensus-bare", "pinning"):
             head, _, planner = s.partition(":")
             kind = "consensus" if head == "scripted" else head
             out.append(PolicySpec(s, kind, planner=planner or None))
@@ -216,8 +218,8 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
         else:
             runs = find_models(Path(s))
             if not runs:
-                raise ValueError(f"policy {s!r}: not random, consensus[:planner], models, an SB3 "
-                                 ".zip, or a directory holding baselines.train model folders "
+                raise ValueError(f"policy {s!r}: not random, consensus[:planner], pinning[:planner], "
+                                 "models, an SB3 .zip, or a directory holding baselines.train model folders "
                                  "(model.json + config.json, or legacy model.zip + config.json)")
             out += [_sb3_spec(r) for r in runs]
     for spec in out:
@@ -282,6 +284,10 @@ def build_cell_policy(spec: PolicySpec, scenario: str, comm: CommSetting,
         from .consensus import ConsensusPolicy
 
         return ConsensusPolicy.tuned(config, warn=False), config
+    if spec.kind == "pinning":
+        from .slow_link import pinning_policy
+
+        return pinning_policy(config), config
     model, saved, stats = load_model(spec.path, trust)
     if saved is not None:
         config = saved.with_overrides(**{**{k: getattr(config, k) for k in CELL_KEYS}, **overrides})
@@ -450,7 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--scenarios", nargs="+", default=None,
                     help=f"default {' '.join(DEFAULT_SCENARIOS)} (planner mode: reform-v1 obstacle-v1)")
     ap.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
-                    help="random | consensus | consensus:PLANNER | models | PATH (SB3 runs)")
+                    help="random | consensus[:PLANNER] | pinning[:PLANNER] | models | PATH (SB3 runs)")
     ap.add_argument("--planners", nargs="*", default=None,
                     help=f"planner mode: consensus with each planner ({' '.join(ALL_PLANNERS)})")
     ap.add_argument("--learned-planners", nargs="+", default=[], metavar="PLANNER",

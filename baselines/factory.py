@@ -16,6 +16,7 @@ from uuv_env.registry import Registry
 
 from .avoidance import scripted_policy
 from .policies import BatchPolicy, RandomPolicy
+from .slow_link import pinning_policy
 
 __all__ = ["POLICIES", "POLICY_NAMES", "make_policy"]
 
@@ -28,6 +29,8 @@ POLICIES.register("random", lambda config, seed, **kw: RandomPolicy(config.num_v
 for _name, _variant in (("consensus", "delayed"), ("consensus-delayed", "delayed"),
                         ("consensus-current", "current")):
     POLICIES.register(_name, lambda config, seed, _v=_variant, **kw: scripted_policy(config, variant=_v, **kw))
+
+POLICIES.register("pinning", lambda config, seed, **kw: pinning_policy(config, **kw))
 
 #: Names of the built-in baselines accepted by :func:`make_policy`.
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES.list())

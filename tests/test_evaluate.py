@@ -210,3 +210,20 @@ def test_learned_planners_run_each_model_per_planner_with_its_budget():
     assert kept in res.notes
     with pytest.raises(ValueError, match="learned_planners: 'nope'"):
         with_learned_planners(resolve_policies(["models"], ["keep-v1"], models)[0], ["nope"])
+
+
+def test_pinning_baseline_is_a_grid_policy_and_beats_coupled_consensus_on_keep_v1():
+    """Catches the leaders-only pinning baseline not reachable by name (``make_policy`` and the
+    grid's ``pinning[:PLANNER]``), built with the wrong gains, or coupled after all: on keep-v1
+    it must hold the formation tighter than the coupled consensus law, which waits for the
+    leaders' slow common mode to spread through the follower links."""
+    from baselines.factory import make_policy
+    from baselines.slow_link import SlowLinkConsensus
+
+    cfg = make_config("keep-v1")
+    pol = make_policy("pinning", cfg)
+    assert isinstance(pol, SlowLinkConsensus) and pol.coupling == 0.0
+    res = evaluate(["keep-v1"], ["consensus", "pinning"], [1000, 1001], ["default"],
+                   overrides=dict(max_cycles=600), out=None, progress=False)
+    err = {r["policy"]: r["formation_error_mean_mean"] for r in res.rows}
+    assert err["pinning"] < 0.6 * err["consensus"]
