@@ -1,8 +1,8 @@
 """Evaluate policies x scenarios x seeds x communication settings on identical episodes.
 
 The default invocation is the main comparison of learned and scripted policies (the v1
-scenarios; consensus with IACO reassignment against the shipped models, 20 seeds, three
-delay settings)::
+scenarios; consensus and leaders-only pinning, both with IACO reassignment, against the
+shipped models, 20 seeds, three delay settings)::
 
     python -m baselines.evaluate            # or: uuv-env evaluate
     python -m baselines.evaluate --scenarios keep-v0 reform-v0 \\
@@ -91,7 +91,7 @@ __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "
 #: config fields a cell sets on every policy (also on an SB3 model's saved config)
 CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
 DEFAULT_SCENARIOS = ("keep-v1", "reform-v1", "obstacle-v1")
-DEFAULT_POLICIES = ("consensus:iaco", "models")
+DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "models")
 DEFAULT_DELAYS = ("none", "default", "1.5margin")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
