@@ -43,7 +43,7 @@ import numpy as np
 
 from .policies import WorldObservation
 
-__all__ = ["ObstacleAvoidance", "clearance_profile", "scripted_policy"]
+__all__ = ["ObstacleAvoidance", "clearance_profile", "scripted_policy", "pinning_policy"]
 
 
 def clearance_profile(x: np.ndarray, radius: np.ndarray,
@@ -221,3 +221,22 @@ def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs
     kwargs.pop("approach_error", None)
     kwargs.pop("approach_error_along", None)
     return ConsensusPolicy.tuned(config, avoidance=avoidance, **kwargs)
+
+
+def pinning_policy(config, **kwargs):
+    """Leaders-only pinning as a baseline in its own right, on any link: the tuned gains of the
+    config's information structure (``ConsensusPolicy.TUNED_PINNED`` with pinned reference
+    access, else ``TUNED``), no follower-follower coupling, every vehicle tracking its own slot
+    error (measured, or estimated from the pinned vehicles' messages), the saturated approach
+    and the slot-side obstacle passage of :class:`baselines.slow_link.SlowLinkConsensus`.
+    ``make_policy("pinning")`` and ``baselines.evaluate --policies pinning[:PLANNER]`` build it;
+    ``kwargs`` override the gains or the ``SlowLinkConsensus`` options.
+
+    On the ordinary 0.1 s broadcast of the v1 scenarios it is a stronger controller than the
+    coupled consensus law, because it does not wait for the slow common mode of the leaders to
+    spread through the follower-follower links (``benchmarks/results/comparison_v1``)."""
+    from .consensus import ConsensusPolicy
+    from .slow_link import SlowLinkConsensus
+
+    base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
+    return SlowLinkConsensus(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})

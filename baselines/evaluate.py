@@ -17,7 +17,7 @@ vehicle-vehicle separation field; the same policy as ``make_policy("consensus")`
 from ``baselines.assignment`` ``iaco``, ``iaco-2opt``, ``aco``, ``pso``, ``greedy``; not repeated
 where the scenario never plans); ``consensus-bare[:PLANNER]`` = ``ConsensusPolicy.tuned``
 alone, without any avoidance term; ``pinning[:PLANNER]`` = leaders-only pinning
-(``baselines.slow_link.pinning_policy``: no follower-follower coupling, each vehicle tracks its
+(``baselines.avoidance.pinning_policy``: no follower-follower coupling, each vehicle tracks its
 own estimated slot error); ``scripted[:PLANNER]`` is an alias of ``consensus``;
 a path: every ``baselines.train`` model folder under it (``model.json``, ``config.json``, ...;
 or an SB3 ``.zip``, with ``--trust-pickle``) on the scenario it was trained on (a ``.zip``
@@ -285,7 +285,7 @@ def build_cell_policy(spec: PolicySpec, scenario: str, comm: CommSetting,
 
         return ConsensusPolicy.tuned(config, warn=False), config
     if spec.kind == "pinning":
-        from .slow_link import pinning_policy
+        from .avoidance import pinning_policy
 
         return pinning_policy(config), config
     model, saved, stats = load_model(spec.path, trust)

@@ -14,9 +14,8 @@ from typing import Any
 from uuv_env.config import EnvConfig
 from uuv_env.registry import Registry
 
-from .avoidance import scripted_policy
+from .avoidance import pinning_policy, scripted_policy
 from .policies import BatchPolicy, RandomPolicy
-from .slow_link import pinning_policy
 
 __all__ = ["POLICIES", "POLICY_NAMES", "make_policy"]
 

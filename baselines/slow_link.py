@@ -60,7 +60,7 @@ from .consensus import ConsensusPolicy
 from .information import fill_relative
 from .policies import decode_world
 
-__all__ = ["SlowLinkConsensus", "pinning_policy", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
+__all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
 
 #: Saturation (m) of the tracked slot error: 2.5 m gives a closing speed of 0.56 m/s with the
 #: tuned gains (gamma 1.5, pinning 0.5). From a sweep of the round saturation on obstacle-real-v1
@@ -78,24 +78,6 @@ APPROACH_ERROR = 2.5
 APPROACH_ERROR_ALONG = 3.0
 
 _FAR = 1e4  # m: where a neighbour whose message is too old is put for the separation field
-
-
-def pinning_policy(config, **kwargs) -> SlowLinkConsensus:
-    """Leaders-only pinning as a baseline in its own right, on any link: the tuned gains of the
-    config's information structure (``ConsensusPolicy.TUNED_PINNED`` with pinned reference
-    access, else ``TUNED``), no follower-follower coupling, every vehicle tracking its own slot
-    error (measured, or estimated from the pinned vehicles' messages), the saturated approach
-    and the slot-side obstacle passage of :class:`SlowLinkConsensus`. ``make_policy("pinning")``
-    and ``baselines.evaluate --policies pinning[:PLANNER]`` build it; ``kwargs`` override the
-    gains or the :class:`SlowLinkConsensus` options.
-
-    On the ordinary 0.1 s broadcast of the v1 scenarios it is a stronger controller than the
-    coupled consensus law, because it does not wait for the slow common mode of the leaders to
-    spread through the follower-follower links (``benchmarks/results/comparison_v1``)."""
-    from .avoidance import ObstacleAvoidance
-
-    base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
-    return SlowLinkConsensus(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})
 
 
 def schedule_interval(config) -> float:
