@@ -38,8 +38,11 @@ OPTIONS = [
     dict(obs_slot_offset=True), dict(obs_slot_offset=True, max_neighbours=4, obs_frame="world"),
     dict(dt=0.05), dict(vehicle="remus100"), dict(num_obstacles_obs=0),
     dict(ranging_noise=0.5), dict(ranging_noise=0.5, max_neighbours=3, obs_frame="world"),
+    dict(vehicle="remus100_finned"), dict(vehicle="remus100_finned", dt=0.05, num_vehicles=6),
+    dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2, current_model="relative"),
+    dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2),
     # configurations that keep a numpy stage: the results must agree all the same
-    dict(vehicle="remus100_finned"), dict(modem="micromodem_fsk"), dict(medium_access="tdma", modem="psk_5k"),
+    dict(modem="micromodem_fsk"), dict(medium_access="tdma", modem="psk_5k"),
 ]
 
 
@@ -97,6 +100,30 @@ def test_row_sum_is_numpys_sum(n):
 
 
 @needs_numba
+@pytest.mark.parametrize("shape", [(1, 1), (3, 4), (5, 7), (2, 13)])
+def test_finned_kernel_is_finned_rk4(shape):
+    """Several substeps, every vehicle count modulo 4 (the BLAS product's blocks), yaw rates
+    beyond the Taylor range, the rudder slewing both ways, with and without a varying current."""
+    from uuv_env import finned
+    from uuv_env.kernels.finned import FinnedKernel
+
+    p = finned.FINNED_PRESETS["remus100_finned"]
+    rng = np.random.default_rng(shape[1])
+    state = np.stack([rng.normal(0, 20, shape), rng.normal(0, 20, shape), rng.uniform(-4, 4, shape),
+                      rng.uniform(-1, 3, shape), rng.normal(0, 0.5, shape), rng.normal(0, 2.0, shape)])
+    inputs = np.stack([rng.uniform(p.tau_u_min, p.tau_u_max, shape), rng.uniform(-0.5, 0.5, shape)])
+    rudder = rng.uniform(-p.rudder_max, p.rudder_max, shape)
+    kernel = FinnedKernel(p)
+    for cur in (None, (rng.normal(0, 0.3, (2, *shape)), rng.normal(0, 0.05, (2, *shape)))):
+        args = (state, inputs, 0.1, 3, p, rudder) + (() if cur is None else cur)
+        want, got = finned.rk4(*args), kernel(*args)
+        for a, c in zip(want, got):
+            assert np.array_equal(a.view(np.uint64), c.view(np.uint64))
+    with pytest.raises(ValueError, match="other parameters"):
+        kernel(state, inputs, 0.1, 1, finned.FinnedParams(t_yaw=2.0), rudder)
+
+
+@needs_numba
 def test_a_blow_up_ends_the_same_way():
     """A state beyond STATE_LIMIT: same reason and the same kept state on both backends."""
     out = []
@@ -115,8 +142,8 @@ def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
     assert set(full) == {"dynamics", "kinematics", "communicate", "score", "observe"}
     assert set(full.values()) == {"numba"}
-    for stage, option in (("dynamics", dict(vehicle="remus100_finned")),
-                          ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
+    assert Core(make_config("keep-v0", backend="numba", vehicle="remus100_finned")).stage_backends == full
+    for stage, option in (("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
         backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends
         assert backends[stage] == "numpy" and list(backends.values()).count("numpy") == 1, option
     assert Core(make_config("keep-v0", backend="auto")).backend == "numba"

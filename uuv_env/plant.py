@@ -42,6 +42,8 @@ class Plant:
         self.relative_current = config.current_model == "relative"
         cx, cy = config.current
         self.has_current = not (cx == 0.0 and cy == 0.0 and config.current_amplitude == 0.0)
+        #: the finned vehicle's integrator (:func:`uuv_env.finned.rk4`; a kernel under numba)
+        self.finned_rk4 = finned.rk4
 
     def inputs(self, phys: np.ndarray, actions: np.ndarray) -> np.ndarray:
         """Normalised actions (B, N, 2) -> (tau_u, tau_r) (2, B, N), saturated."""
@@ -118,8 +120,8 @@ class Plant:
             else:
                 cur, acc = self._drift_current(phase, t), None
             if self.finned:
-                new, rudder = finned.rk4(phys, tau, cfg.dt, cfg.substeps, self.params, self.rudder,
-                                         cur, acc)
+                new, rudder = self.finned_rk4(phys, tau, cfg.dt, cfg.substeps, self.params, self.rudder,
+                                              cur, acc)
             else:
                 new = rk4(phys, tau, cfg.dt, cfg.substeps, self.params, cur, acc)
             finite = np.all(np.isfinite(new), axis=(0, 2))

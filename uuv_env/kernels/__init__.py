@@ -6,7 +6,8 @@ core builds these stage objects instead, each a subclass of its numpy stage with
 replaced by a fused loop that performs the same floating-point operations in the same order:
 
 - ``dynamics``: :class:`uuv_env.kernels.dynamics.KernelPlant` (both action modes, every
-  current model; the finned vehicle keeps the numpy plant);
+  current model; the finned vehicle's RK4 is :class:`uuv_env.kernels.finned.FinnedKernel`,
+  with numpy's ``exp`` and its BLAS product kept as numpy calls);
 - ``kinematics``: :func:`uuv_env.kernels.kinematics.kinematics` (slots, velocities and slot
   errors; the reference sample, B values, stays numpy);
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
@@ -64,7 +65,7 @@ def plan(config) -> dict[str, str]:
     from .probe import complex_rounding, libm_matches
 
     libm = libm_matches()
-    covered = {"dynamics": not config.finned and libm, "kinematics": libm,
+    covered = {"dynamics": libm, "kinematics": libm,
                "communicate": not link.active(config),
                "score": config.num_vehicles <= 512 and libm,
                "observe": supports(config) and complex_rounding() is not None and libm}

@@ -5,7 +5,7 @@ operations (both action modes, every current model) for the unfinned vehicle, wi
 operations in the same order as :func:`uuv_env.dynamics.rk4` (the angle-addition rotation with
 its Taylor series, the ``np.cos``/``np.sin`` fallback above 0.1 rad), so the state it returns is
 bit-identical to the numpy path's. The current over the period is evaluated by the plant's own
-numpy code (B values, outside the loop).
+numpy code (B values, outside the loop). The finned vehicle's RK4 is :mod:`uuv_env.kernels.finned`.
 """
 
 from __future__ import annotations
@@ -122,12 +122,16 @@ def _advance(phys, actions, cur, acc, has_cur, accel, mode_accel, world, lim, k,
 
 
 class KernelPlant(Plant):
-    """:class:`uuv_env.plant.Plant` whose ``advance`` is the fused kernel (unfinned vehicle)."""
+    """:class:`uuv_env.plant.Plant` whose ``advance`` is the fused kernel; the finned vehicle
+    keeps the numpy ``advance`` around the RK4 of :class:`uuv_env.kernels.finned.FinnedKernel`."""
 
     def __init__(self, config, num_envs: int = 1) -> None:
         super().__init__(config, num_envs)
         if self.finned:
-            raise ValueError("KernelPlant: the finned vehicle has no kernel (use Plant)")
+            from .finned import FinnedKernel
+
+            self.finned_rk4 = FinnedKernel(self.params)
+            return
         if STATE_LIMIT != 1e6 or _BIG2 != 0.1 * 0.1:
             raise AssertionError("the kernel's constants no longer match uuv_env.plant/dynamics")
         p, cfg = self.params, config
@@ -141,7 +145,9 @@ class KernelPlant(Plant):
 
     def advance(self, phys: np.ndarray, actions: np.ndarray, t: np.ndarray,
                 phase: np.ndarray) -> tuple[np.ndarray, list[str]]:
-        """As :meth:`uuv_env.plant.Plant.advance`, one fused loop."""
+        """As :meth:`uuv_env.plant.Plant.advance`, one fused loop (unfinned vehicle)."""
+        if self.finned:
+            return super().advance(phys, actions, t, phase)
         cfg = self.config
         cur = acc = None
         with np.errstate(over="ignore", invalid="ignore"):
