@@ -40,7 +40,7 @@ OPTIONS = [
     dict(ranging_noise=0.5), dict(ranging_noise=0.5, max_neighbours=3, obs_frame="world"),
     dict(vehicle="remus100_finned"), dict(vehicle="remus100_finned", dt=0.05, num_vehicles=6),
     dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2, current_model="relative"),
-    dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2),
+    dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2), dict(sonar_range=30.0),
     # configurations that keep a numpy stage: the results must agree all the same
     dict(modem="micromodem_fsk"), dict(medium_access="tdma", modem="psk_5k"),
 ]
@@ -87,6 +87,23 @@ def test_option_sweep_is_bit_identical(options):
 def test_obstacles_and_reform_with_world_frame_and_drift():
     _assert_same("obstacle-v0", steps=40, obs_frame="world", nav_drift=0.05, pinned=(0,))
     _assert_same("reform-v0", steps=40, max_neighbours=4, obs_slot_offset=True)
+
+
+#: sonar options of the sweep, each run on obstacle-v0 with both backends
+#: (ranges that reach the obstacles from the start, so that some are seen and some are not)
+SONAR = [dict(sonar_range=100.0), dict(sonar_range=100.0, obs_frame="world"),
+         dict(sonar_range=90.0, sonar_range_noise=0.5, nav_drift=0.05, pinned=(0,)),
+         dict(sonar_range=100.0, num_obstacles_obs=1),
+         dict(sonar_range=95.0, sonar_fov=1.0, num_obstacles_obs=5)]
+
+
+@needs_numba
+@pytest.mark.parametrize("options", SONAR, ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items())[:60])
+def test_sonar_sweep_is_bit_identical(options):
+    core = _assert_same("obstacle-v0", steps=60, **options)
+    assert core.stage_backends["observe"] == "numba"
+    seen = core.sonar.seen
+    assert seen.any() and not seen.all(), "the rollout must see some obstacles and miss others"
 
 
 @needs_numba
@@ -142,10 +159,10 @@ def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
     assert set(full) == {"dynamics", "kinematics", "communicate", "score", "observe"}
     assert set(full.values()) == {"numba"}
-    assert Core(make_config("keep-v0", backend="numba", vehicle="remus100_finned")).stage_backends == full
-    for stage, option in (("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
-        backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends
-        assert backends[stage] == "numpy" and list(backends.values()).count("numpy") == 1, option
+    for option in (dict(vehicle="remus100_finned"), dict(sonar_range=30.0)):
+        assert Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends == full, option
+    backends = Core(make_config("obstacle-v0", backend="numba", modem="micromodem_fsk")).stage_backends
+    assert backends["communicate"] == "numpy" and list(backends.values()).count("numpy") == 1
     assert Core(make_config("keep-v0", backend="auto")).backend == "numba"
 
 

@@ -17,7 +17,7 @@ replaced by a fused loop that performs the same floating-point operations in the
   terms that read them stay numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
   reference access, navigation drift, ranging noise, ``max_neighbours``, ``obs_slot_offset``,
-  charted obstacles; the sonar keeps numpy).
+  charted obstacles, the sonar's obstacle blocks; its memory update stays numpy).
 
 A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
 stage runs where and ``Core.kernel_stages`` records it. Results are bit-identical to the numpy

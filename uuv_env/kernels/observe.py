@@ -9,7 +9,8 @@ charted obstacles and the clip to the published bounds. It performs the numpy pa
 float64 operations in the same order, with numpy's complex-multiply rounding found by
 :mod:`uuv_env.kernels.probe`, so the observations are bit-identical to the numpy path's.
 The ranging noise is drawn by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair
-and added in the loop; the sonar keeps the numpy ``build`` (:func:`supports`).
+and added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
+the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) before ``build``.
 """
 
 from __future__ import annotations
@@ -31,8 +32,8 @@ _F32_INF = np.float32(np.inf)
 
 
 def supports(config) -> bool:
-    """Whether the kernel covers ``config`` (everything but the sonar)."""
-    return config.sonar_range is None
+    """Whether the kernel covers ``config`` (every observation option)."""
+    return True
 
 
 @inline
@@ -105,14 +106,36 @@ def _clip(val, lo, hi):
     return val
 
 
+@inline
+def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, cc, ss, body):
+    """Obstacle block ``q`` from the sonar's memory with the numpy path's arithmetic: values
+    times ``present`` (so a not-yet-seen obstacle gives signed zeros), padding zeros, and the
+    body-frame rotation applied to both."""
+    ox = oy = rad = pres = 0.0
+    if q < got:
+        o = order[q]
+        pres = 1.0 if seen[b, i, o] else 0.0
+        ox = (centre[b, i, o, 0] - px) * pres
+        oy = (centre[b, i, o, 1] - py) * pres
+        rad = obstacles[o, 2] * pres
+    if body:
+        ox, oy = cc * ox + ss * oy, cc * oy - ss * ox
+    obs[b, i, at] = np.float32(ox)
+    obs[b, i, at + 1] = np.float32(oy)
+    obs[b, i, at + 2] = np.float32(rad)
+    obs[b, i, at + 3] = np.float32(pres)
+
+
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
            obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob,
-           noise_x, noise_y):
+           noise_x, noise_y, sonar, seen, centre):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N));
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: navigating, restricted,
     body, fused, nearest, slot_offset, ranging noise;
-    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block."""
+    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block;
+    ``sonar``: the obstacle blocks come from the sonar's memory ``seen`` (B, N, K) and ``centre``
+    (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them."""
     navigating, body, fused, nearest, with_offset, ranging = (  # flags[1] is used by _own_error
         flags[0], flags[2], flags[3], flags[4], flags[5], flags[6])
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
@@ -189,7 +212,12 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     px, py = px + drift[b, i, 0], py + drift[b, i, 1]
                 got = 0
                 for o in range(n_obstacles):  # stable selection of the n_ob nearest surfaces
-                    sd = math.hypot(obstacles[o, 0] - px, obstacles[o, 1] - py) - obstacles[o, 2]
+                    if sonar:  # remembered centres; not yet seen: +inf (after every seen one)
+                        sd = math.hypot(centre[b, i, o, 0] - px, centre[b, i, o, 1] - py) - obstacles[o, 2]
+                        if not seen[b, i, o]:
+                            sd = math.inf
+                    else:
+                        sd = math.hypot(obstacles[o, 0] - px, obstacles[o, 1] - py) - obstacles[o, 2]
                     if got == n_ob and not sd < surf[n_ob - 1]:
                         continue
                     at = got if got < n_ob else n_ob - 1
@@ -203,6 +231,10 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                         got += 1
                 for q in range(n_ob):
                     at = ob_start + 4 * q
+                    if sonar:
+                        _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py,
+                                     kc[b, i], ks[b, i], body)
+                        continue
                     if q >= got:
                         for f in range(4):
                             obs[b, i, at + f] = 0.0
@@ -246,7 +278,7 @@ class KernelObservations(ObservationBuilder):
                  fused: bool = True) -> None:
         super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
         if not supports(config):
-            raise ValueError("KernelObservations: the sonar has no kernel")
+            raise ValueError("KernelObservations: this configuration has no kernel")
         if dict(layout.own) != _OWN or layout.neighbour["age"].start != 2 * MESSAGE_WIDTH \
                 or layout.neighbour["link"].start != 2 * MESSAGE_WIDTH + 1:
             raise AssertionError("the observation layout no longer matches the kernel")
@@ -258,6 +290,7 @@ class KernelObservations(ObservationBuilder):
         self._flags = np.array([self._navigating, self._restricted, self._body, bool(fused),
                                 layout.nearest, layout.slot_offset, config.ranging_noise > 0.0])
         self._no_noise = np.zeros((1, 1, 1), np.float32)
+        self._no_seen, self._no_centre = np.zeros((1, 1, 1), bool), np.zeros((1, 1, 1, 2))
         self._access = np.ascontiguousarray(access, dtype=np.float64)
         self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
         self._obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
@@ -272,6 +305,13 @@ class KernelObservations(ObservationBuilder):
         if self._restricted:
             ex, ey = ex * self._access[None, :], ey * self._access[None, :]
         return np.ascontiguousarray(ex, dtype=np.float64), np.ascontiguousarray(ey, dtype=np.float64)
+
+    def _sonar_memory(self) -> tuple[bool, np.ndarray, np.ndarray]:
+        """``(sonar, seen, centre)`` for ``_build``: the sonar's memory, or placeholders without
+        a sonar or without obstacles (then the blocks are zeros, as in the numpy path)."""
+        if self.sonar is None or not self._obstacles.shape[0]:
+            return False, self._no_seen, self._no_centre
+        return True, self.sonar.seen, np.ascontiguousarray(self.sonar.centre)
 
     def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
               episode: np.ndarray) -> np.ndarray:
@@ -292,5 +332,5 @@ class KernelObservations(ObservationBuilder):
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
                int(channel.ring), self._obstacles, self.low, self.high, self._flags, self._cp,
                lay.neighbour_start, lay.neighbour_size, lay.num_neighbours, self._offset_at,
-               self._id_at, lay.obstacle_start, lay.num_obstacles, nx, ny)
+               self._id_at, lay.obstacle_start, lay.num_obstacles, nx, ny, *self._sonar_memory())
         return obs
