@@ -41,8 +41,16 @@ OPTIONS = [
     dict(vehicle="remus100_finned"), dict(vehicle="remus100_finned", dt=0.05, num_vehicles=6),
     dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2, current_model="relative"),
     dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2), dict(sonar_range=30.0),
+    dict(medium_access="tdma", modem="psk_5k"), dict(medium_access="tdma", modem="micromodem_fsk"),
+    # a guard shorter than the spread of delays: packets collide at the receivers
+    dict(medium_access="tdma", modem="psk_5k", tdma_guard=0.0, message_bits=450),
+    dict(medium_access="tdma", modem="psk_5k", tdma_guard=0.0, message_bits=480, half_duplex=False),
+    dict(medium_access="tdma", modem="psk_5k", loss_model="physical", topology="range", comm_range=12.0),
+    dict(medium_access="tdma", modem="psk_5k", loss_model="logistic"),
+    dict(medium_access="tdma", modem="psk_5k", packet_loss=0.3),
     # configurations that keep a numpy stage: the results must agree all the same
-    dict(modem="micromodem_fsk"), dict(medium_access="tdma", modem="psk_5k"),
+    dict(modem="micromodem_fsk"), dict(medium_access="slotted_aloha", modem="psk_5k"),
+    dict(modem="psk_5k", message_period=0.3),
 ]
 
 
@@ -80,7 +88,7 @@ def test_every_scenario_is_bit_identical(name):
 @needs_numba
 @pytest.mark.parametrize("options", OPTIONS, ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items())[:60])
 def test_option_sweep_is_bit_identical(options):
-    _assert_same("keep-v0", steps=30, **options)
+    _assert_same("keep-v0", steps=150 if "modem" in options else 30, **options)
 
 
 @needs_numba
@@ -141,6 +149,15 @@ def test_finned_kernel_is_finned_rk4(shape):
 
 
 @needs_numba
+def test_obstacle_real_runs_every_stage_on_numba():
+    """Finned vehicle, sonar and TDMA on the 80 bit/s modem: all on the kernels, bit-identical
+    over several TDMA frames, with sonar fixes and delivered packets along the way."""
+    core = _assert_same("obstacle-real-v1", steps=150)
+    assert set(core.stage_backends.values()) == {"numba"}
+    assert core.sonar.seen.any() and (core.channel.held > 0).any()
+
+
+@needs_numba
 def test_a_blow_up_ends_the_same_way():
     """A state beyond STATE_LIMIT: same reason and the same kept state on both backends."""
     out = []
@@ -159,7 +176,8 @@ def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
     assert set(full) == {"dynamics", "kinematics", "communicate", "score", "observe"}
     assert set(full.values()) == {"numba"}
-    for option in (dict(vehicle="remus100_finned"), dict(sonar_range=30.0)):
+    for option in (dict(vehicle="remus100_finned"), dict(sonar_range=30.0),
+                   dict(medium_access="tdma", modem="micromodem_fsk")):
         assert Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends == full, option
     backends = Core(make_config("obstacle-v0", backend="numba", modem="micromodem_fsk")).stage_backends
     assert backends["communicate"] == "numpy" and list(backends.values()).count("numpy") == 1

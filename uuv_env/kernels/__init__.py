@@ -11,8 +11,9 @@ replaced by a fused loop that performs the same floating-point operations in the
 - ``kinematics``: :func:`uuv_env.kernels.kinematics.kinematics` (slots, velocities and slot
   errors; the reference sample, B values, stays numpy);
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
-  and topology, i.i.d. packet loss, the message written straight into the ring; the link
-  layer of ``uuv_env/link.py`` keeps numpy);
+  and topology, i.i.d. packet loss, the message written straight into the ring) and the TDMA
+  link layer, :class:`uuv_env.kernels.link.KernelLinkLayer` (any modem and loss model; slotted
+  ALOHA and the broadcast link layer keep numpy);
 - ``score``: the episode metrics, :func:`uuv_env.kernels.metrics.update_metrics` (the reward
   terms that read them stay numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
@@ -57,16 +58,15 @@ def resolve_backend(name: str) -> str:
 def plan(config) -> dict[str, str]:
     """Stage name -> ``"numba"`` or ``"numpy"``: where each kernelised stage of the core runs
     for ``config`` (every other stage of ``Core.STAGES`` runs on numpy)."""
-    from .. import link
-
     if resolve_backend(config.backend) == "numpy":
         return dict.fromkeys(KERNEL_STAGES, "numpy")
+    from .channel import supports_link
     from .observe import supports
     from .probe import complex_rounding, libm_matches
 
     libm = libm_matches()
     covered = {"dynamics": libm, "kinematics": libm,
-               "communicate": not link.active(config),
+               "communicate": supports_link(config),
                "score": config.num_vehicles <= 512 and libm,
                "observe": supports(config) and complex_rounding() is not None and libm}
     return {k: "numba" if ok else "numpy" for k, ok in covered.items()}

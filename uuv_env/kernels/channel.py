@@ -5,8 +5,10 @@ loop per environment: the counter-based hash of :func:`uuv_env.rng.hash_uniform_
 SplitMix64 integer arithmetic, so the same draws), the delay of every model of
 :func:`uuv_env.comms.delay_steps`, i.i.d. packet loss, the range-limited topology, the "keep
 the newest" update and the copy of held messages whose ring slot is about to be overwritten.
-The link layer (``uuv_env/link.py``: TDMA, slotted ALOHA, modems, loss models, message periods)
-has no kernel: with it the channel keeps the numpy ``deliver``.
+With the link layer (``uuv_env/link.py``) the channel keeps the numpy ``deliver`` around
+:class:`uuv_env.kernels.link.KernelLinkLayer`, whose TDMA decisions are a kernel; slotted ALOHA
+and the broadcast link layer (a modem's time on air, ``message_period``) are outside the cover
+(:func:`supports_link`) and keep the numpy channel.
 """
 
 from __future__ import annotations
@@ -15,12 +17,13 @@ import math
 
 import numpy as np
 
+from .. import link
 from ..channel import MESSAGE_FIELDS, AcousticChannel
 from ..comms import _PURPOSE_DELAY_LOSS
 from ._jit import inline, jit
 from .kinematics import pack_and_broadcast
 
-__all__ = ["KernelChannel", "distances"]
+__all__ = ["KernelChannel", "distances", "supports_link"]
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -97,14 +100,25 @@ def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth
                     stale[b, i, j, :] = history[b, h & mask, j, :]
 
 
+def supports_link(config) -> bool:
+    """Whether the channel kernels cover ``config``'s link layer: none (the ideal broadcast) or
+    TDMA (any modem, loss model and guard); slotted ALOHA and the broadcast link layer do not."""
+    return not link.active(config) or config.medium_access == "tdma"
+
+
 class KernelChannel(AcousticChannel):
     """:class:`uuv_env.channel.AcousticChannel` whose ``deliver`` is one fused loop (the ideal
-    broadcast path; a configuration with the link layer keeps the numpy ``deliver``)."""
+    broadcast path) or the numpy one with the TDMA kernel (:func:`supports_link`)."""
 
     def __init__(self, config, num_envs: int) -> None:
         super().__init__(config, num_envs)
         if self.link_layer is not None:
-            raise ValueError("KernelChannel: the link layer (uuv_env/link.py) has no kernel")
+            if not supports_link(config):
+                raise ValueError(f"KernelChannel: medium_access={config.medium_access!r} has no "
+                                 "kernel (only 'tdma' of the link layer, uuv_env/link.py)")
+            from .link import KernelLinkLayer
+
+            self.link_layer = KernelLinkLayer(config, num_envs)
         cfg = config
         model = cfg.delay_model
         self._model = ("none", "constant", "uniform", "acoustic").index(model)
@@ -126,8 +140,13 @@ class KernelChannel(AcousticChannel):
 
     def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,
                 dist: np.ndarray) -> None:
-        """As :meth:`uuv_env.channel.AcousticChannel.deliver`, one fused loop."""
+        """As :meth:`uuv_env.channel.AcousticChannel.deliver`, one fused loop; with the link
+        layer, the numpy method around the TDMA kernel of :mod:`uuv_env.kernels.link`."""
         cfg = self.config
+        if self.link_layer is not None:
+            super().deliver(step, key, episode, dist)
+            self.link = np.ascontiguousarray(self.link, dtype=np.float64)
+            return
         _deliver(self.held, self.link, self.static_adjacency, dist, step, key, episode, self._model,
                  float(cfg.delay_seconds), float(cfg.control_period), int(self.depth),
                  float(cfg.delay_jitter), float(cfg.acoustic_max_range), float(cfg.sound_speed),
