@@ -6,13 +6,15 @@ the rounds are compared, so a load that changes during the run hits both alike. 
 
     NUMBA_CACHE_DIR=.numba_cache python -m benchmarks.backend_ratio obstacle-real-v1 --sizes 64,1024
 
-Prints steps per second (environment steps, B per core step) of each backend and the ratio.
+Prints steps per second (environment steps, B per core step) of each backend and the ratio;
+``--stages`` also times the core's stages (median milliseconds per call on each backend).
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import time
 
 import numpy as np
 
@@ -38,15 +40,37 @@ def stepper(name: str, b: int, backend: str):
     return one, core
 
 
+#: the core stages timed by ``--stages`` (``Core.STAGES`` but the action check and episode end)
+STAGES = ("dynamics", "fire_events", "kinematics", "communicate", "score", "observe")
+
+
+def time_stages(core: Core, record: dict[str, list[float]]) -> None:
+    """Wrap the core's stage methods so that each call's duration (s) goes into ``record``."""
+    for name in STAGES:
+        fn, out_list = getattr(core, name), record.setdefault(name, [])
+
+        def timed(*args, _fn=fn, _out=out_list, **kwargs):
+            t0 = time.perf_counter()
+            out = _fn(*args, **kwargs)
+            _out.append(time.perf_counter() - t0)
+            return out
+        setattr(core, name, timed)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("scenario")
     ap.add_argument("--sizes", default="64,1024", help="comma-separated batch sizes B")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds per backend")
     ap.add_argument("--min-time", type=float, default=1.0, help="seconds per timed round")
+    ap.add_argument("--stages", action="store_true", help="also the median time of each stage")
     args = ap.parse_args()
     for b in (int(s) for s in args.sizes.split(",")):
         runs = {be: stepper(args.scenario, b, be) for be in ("numpy", "numba")}
+        stages: dict[str, dict[str, list[float]]] = {be: {} for be in runs}
+        if args.stages:
+            for be, (_, core) in runs.items():
+                time_stages(core, stages[be])
         rates: dict[str, list[float]] = {be: [] for be in runs}
         for _ in range(args.rounds):
             for be, (one, _) in runs.items():
@@ -55,6 +79,9 @@ def main() -> None:
         print(f"{args.scenario} B={b}: numpy {med['numpy']:.0f} steps/s, numba {med['numba']:.0f} "
               f"steps/s, ratio {med['numba'] / med['numpy']:.2f} (medians of {args.rounds} rounds; "
               f"numba stages: {runs['numba'][1].stage_backends})", flush=True)
+        for name in STAGES if args.stages else ():
+            a, c = (1e3 * statistics.median(stages[be][name]) for be in ("numpy", "numba"))
+            print(f"  {name:12s} numpy {a:8.3f} ms  numba {c:8.3f} ms  ratio {a / c:5.2f}")
 
 
 if __name__ == "__main__":

@@ -17,21 +17,11 @@ import numpy as np
 from ..dynamics import _SMALL_ANGLE, _Coefficients
 from ..plant import STATE_LIMIT, Plant
 from ._jit import inline, jit
+from ._rotate import rotate as _rotate
 
 __all__ = ["KernelPlant"]
 
 _BIG2 = _SMALL_ANGLE * _SMALL_ANGLE
-
-
-@inline
-def _rotate(c0, s0, d, big2):
-    d2 = d * d
-    if d2 > big2:
-        cd, sd = math.cos(d), math.sin(d)
-    else:
-        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
-        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
-    return c0 * cd - s0 * sd, s0 * cd + c0 * sd
 
 
 @inline

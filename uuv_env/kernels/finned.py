@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import finned
 from ._jit import inline, jit
-from .dynamics import _rotate
+from ._rotate import rotate as _rotate
 
 __all__ = ["FinnedKernel"]
 
