@@ -1,13 +1,16 @@
 """Same-run speed ratio of the numba backend over the numpy one, for one scenario.
 
 Both cores step the scenario with the same cycled random actions (finished environments are
-reset); the two backends are timed in alternation, ``--rounds`` times each, and the medians of
-the rounds are compared, so a load that changes during the run hits both alike. Example::
+reset); the two backends are timed in alternation, ``--rounds`` times ``--steps`` core steps
+each, and the medians of the rounds are compared, so a load that changes during the run hits
+both alike. Equal steps per round keep the two cores at the same point of their episodes (the
+reform events' planning makes some phases of an episode far dearer than others). Example::
 
     NUMBA_CACHE_DIR=.numba_cache python -m benchmarks.backend_ratio obstacle-real-v1 --sizes 64,1024
 
 Prints steps per second (environment steps, B per core step) of each backend and the ratio;
-``--stages`` also times the core's stages (median milliseconds per call on each backend).
+``--stages`` also times the core's stages (mean milliseconds per call over the same steps on
+each backend: a mean, because the events stage is cheap on most steps and dear on some).
 """
 
 from __future__ import annotations
@@ -18,7 +21,6 @@ import time
 
 import numpy as np
 
-from benchmarks.common import timed_rate
 from uuv_env.core import Core
 from uuv_env.env import make_config
 
@@ -62,7 +64,7 @@ def main() -> None:
     ap.add_argument("scenario")
     ap.add_argument("--sizes", default="64,1024", help="comma-separated batch sizes B")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds per backend")
-    ap.add_argument("--min-time", type=float, default=1.0, help="seconds per timed round")
+    ap.add_argument("--steps", type=int, default=200, help="core steps per timed round")
     ap.add_argument("--stages", action="store_true", help="also the median time of each stage")
     args = ap.parse_args()
     for b in (int(s) for s in args.sizes.split(",")):
@@ -74,13 +76,16 @@ def main() -> None:
         rates: dict[str, list[float]] = {be: [] for be in runs}
         for _ in range(args.rounds):
             for be, (one, _) in runs.items():
-                rates[be].append(timed_rate(one, float(b), args.min_time))
+                t0 = time.perf_counter()
+                for _ in range(args.steps):
+                    one()
+                rates[be].append(args.steps * b / (time.perf_counter() - t0))
         med = {be: statistics.median(r) for be, r in rates.items()}
         print(f"{args.scenario} B={b}: numpy {med['numpy']:.0f} steps/s, numba {med['numba']:.0f} "
               f"steps/s, ratio {med['numba'] / med['numpy']:.2f} (medians of {args.rounds} rounds; "
               f"numba stages: {runs['numba'][1].stage_backends})", flush=True)
         for name in STAGES if args.stages else ():
-            a, c = (1e3 * statistics.median(stages[be][name]) for be in ("numpy", "numba"))
+            a, c = (1e3 * statistics.fmean(stages[be][name]) for be in ("numpy", "numba"))
             print(f"  {name:12s} numpy {a:8.3f} ms  numba {c:8.3f} ms  ratio {a / c:5.2f}")
 
 

@@ -178,13 +178,18 @@ class AcousticChannel:
             bi, ri, si = np.nonzero(expiring)
             self.stale[bi, ri, si] = self.history[self.held[bi, ri, si] % self.ring, bi, si]
 
+    def _ring_rows(self, held: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The ring as rows of messages (H B N, M) and the row of each held message (send step
+        ``held``, flat sender row ``rows`` = b N + j)."""
+        return self.history.reshape(-1, MESSAGE_WIDTH), \
+            (held & self._ring_mask) * np.int32(self.num_envs * self.n) + rows
+
     def _gather(self, held: np.ndarray, rows: np.ndarray, step: np.ndarray,
                 out: np.ndarray | None = None, senders: np.ndarray | None = None) -> np.ndarray:
         """Held messages (``held`` (B, N, N), its neighbour blocks (B, N, N-1), or the blocks
         of ``senders`` (B, N, k)): from the ring, or from ``stale`` when older than the ring."""
-        flat = self.history.reshape(-1, MESSAGE_WIDTH)
-        g = np.take(flat, (held & self._ring_mask) * np.int32(self.num_envs * self.n) + rows,
-                    axis=0, out=out)
+        flat, index = self._ring_rows(held, rows)
+        g = np.take(flat, index, axis=0, out=out)
         old = held <= (step[:, None, None] - self.ring)
         if old.any():
             if senders is not None:

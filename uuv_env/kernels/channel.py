@@ -153,6 +153,14 @@ class KernelChannel(AcousticChannel):
                  int(self._const_d), float(cfg.packet_loss), self._draw, self._range,
                  float(cfg.comm_range), int(self.ring), self.history_by_env, self.stale)
 
+    def _ring_rows(self, held: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`uuv_env.channel.AcousticChannel._ring_rows` for the environment-major ring
+        (B H N, M): a view, where the (H, B, N, M) ``history`` would be copied by the reshape."""
+        n = self.n
+        env = rows // n
+        index = (env * self.ring + (held & self._ring_mask)) * n + (rows - env * n)
+        return self.history_by_env.reshape(-1, self.history_by_env.shape[-1]), index
+
     def send(self, step: np.ndarray, kin, drift: np.ndarray | None = None) -> None:
         """As :meth:`uuv_env.channel.AcousticChannel.send`, one fused loop into the ring."""
         pack_and_broadcast(self, step, kin, self._no_drift if drift is None else drift)
