@@ -38,8 +38,19 @@ OPTIONS = [
     dict(obs_slot_offset=True), dict(obs_slot_offset=True, max_neighbours=4, obs_frame="world"),
     dict(dt=0.05), dict(vehicle="remus100"), dict(num_obstacles_obs=0),
     dict(ranging_noise=0.5), dict(ranging_noise=0.5, max_neighbours=3, obs_frame="world"),
+    dict(vehicle="remus100_finned"), dict(vehicle="remus100_finned", dt=0.05, num_vehicles=6),
+    dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2, current_model="relative"),
+    dict(vehicle="remus100_finned", current=(0.3, -0.2), current_amplitude=0.2), dict(sonar_range=30.0),
+    dict(medium_access="tdma", modem="psk_5k"), dict(medium_access="tdma", modem="micromodem_fsk"),
+    # a guard shorter than the spread of delays: packets collide at the receivers
+    dict(medium_access="tdma", modem="psk_5k", tdma_guard=0.0, message_bits=450),
+    dict(medium_access="tdma", modem="psk_5k", tdma_guard=0.0, message_bits=480, half_duplex=False),
+    dict(medium_access="tdma", modem="psk_5k", loss_model="physical", topology="range", comm_range=12.0),
+    dict(medium_access="tdma", modem="psk_5k", loss_model="logistic"),
+    dict(medium_access="tdma", modem="psk_5k", packet_loss=0.3),
     # configurations that keep a numpy stage: the results must agree all the same
-    dict(vehicle="remus100_finned"), dict(modem="micromodem_fsk"), dict(medium_access="tdma", modem="psk_5k"),
+    dict(modem="micromodem_fsk"), dict(medium_access="slotted_aloha", modem="psk_5k"),
+    dict(modem="psk_5k", message_period=0.3),
 ]
 
 
@@ -77,13 +88,30 @@ def test_every_scenario_is_bit_identical(name):
 @needs_numba
 @pytest.mark.parametrize("options", OPTIONS, ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items())[:60])
 def test_option_sweep_is_bit_identical(options):
-    _assert_same("keep-v0", steps=30, **options)
+    _assert_same("keep-v0", steps=150 if "modem" in options else 30, **options)
 
 
 @needs_numba
 def test_obstacles_and_reform_with_world_frame_and_drift():
     _assert_same("obstacle-v0", steps=40, obs_frame="world", nav_drift=0.05, pinned=(0,))
     _assert_same("reform-v0", steps=40, max_neighbours=4, obs_slot_offset=True)
+
+
+#: sonar options of the sweep, each run on obstacle-v0 with both backends
+#: (ranges that reach the obstacles from the start, so that some are seen and some are not)
+SONAR = [dict(sonar_range=100.0), dict(sonar_range=100.0, obs_frame="world"),
+         dict(sonar_range=90.0, sonar_range_noise=0.5, nav_drift=0.05, pinned=(0,)),
+         dict(sonar_range=100.0, num_obstacles_obs=1),
+         dict(sonar_range=95.0, sonar_fov=1.0, num_obstacles_obs=5)]
+
+
+@needs_numba
+@pytest.mark.parametrize("options", SONAR, ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items())[:60])
+def test_sonar_sweep_is_bit_identical(options):
+    core = _assert_same("obstacle-v0", steps=60, **options)
+    assert core.stage_backends["observe"] == "numba"
+    seen = core.sonar.seen
+    assert seen.any() and not seen.all(), "the rollout must see some obstacles and miss others"
 
 
 @needs_numba
@@ -94,6 +122,39 @@ def test_row_sum_is_numpys_sum(n):
     rows = np.random.default_rng(n).exponential(size=(50, n)) ** 3
     want = rows.sum(axis=1)
     assert np.array_equal([row_sum(r, n) for r in rows], want)
+
+
+@needs_numba
+@pytest.mark.parametrize("shape", [(1, 1), (3, 4), (5, 7), (2, 13)])
+def test_finned_kernel_is_finned_rk4(shape):
+    """Several substeps, every vehicle count modulo 4 (the BLAS product's blocks), yaw rates
+    beyond the Taylor range, the rudder slewing both ways, with and without a varying current."""
+    from uuv_env import finned
+    from uuv_env.kernels.finned import FinnedKernel
+
+    p = finned.FINNED_PRESETS["remus100_finned"]
+    rng = np.random.default_rng(shape[1])
+    state = np.stack([rng.normal(0, 20, shape), rng.normal(0, 20, shape), rng.uniform(-4, 4, shape),
+                      rng.uniform(-1, 3, shape), rng.normal(0, 0.5, shape), rng.normal(0, 2.0, shape)])
+    inputs = np.stack([rng.uniform(p.tau_u_min, p.tau_u_max, shape), rng.uniform(-0.5, 0.5, shape)])
+    rudder = rng.uniform(-p.rudder_max, p.rudder_max, shape)
+    kernel = FinnedKernel(p)
+    for cur in (None, (rng.normal(0, 0.3, (2, *shape)), rng.normal(0, 0.05, (2, *shape)))):
+        args = (state, inputs, 0.1, 3, p, rudder) + (() if cur is None else cur)
+        want, got = finned.rk4(*args), kernel(*args)
+        for a, c in zip(want, got):
+            assert np.array_equal(a.view(np.uint64), c.view(np.uint64))
+    with pytest.raises(ValueError, match="other parameters"):
+        kernel(state, inputs, 0.1, 1, finned.FinnedParams(t_yaw=2.0), rudder)
+
+
+@needs_numba
+def test_obstacle_real_runs_every_stage_on_numba():
+    """Finned vehicle, sonar and TDMA on the 80 bit/s modem: all on the kernels, bit-identical
+    over several TDMA frames, with sonar fixes and delivered packets along the way."""
+    core = _assert_same("obstacle-real-v1", steps=150)
+    assert set(core.stage_backends.values()) == {"numba"}
+    assert core.sonar.seen.any() and (core.channel.held > 0).any()
 
 
 @needs_numba
@@ -115,10 +176,11 @@ def test_stage_backends_name_the_numpy_fallbacks():
     full = Core(make_config("keep-v0", backend="numba")).stage_backends
     assert set(full) == {"dynamics", "kinematics", "communicate", "score", "observe"}
     assert set(full.values()) == {"numba"}
-    for stage, option in (("dynamics", dict(vehicle="remus100_finned")),
-                          ("communicate", dict(modem="micromodem_fsk")), ("observe", dict(sonar_range=30.0))):
-        backends = Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends
-        assert backends[stage] == "numpy" and list(backends.values()).count("numpy") == 1, option
+    for option in (dict(vehicle="remus100_finned"), dict(sonar_range=30.0),
+                   dict(medium_access="tdma", modem="micromodem_fsk")):
+        assert Core(make_config("obstacle-v0", backend="numba", **option)).stage_backends == full, option
+    backends = Core(make_config("obstacle-v0", backend="numba", modem="micromodem_fsk")).stage_backends
+    assert backends["communicate"] == "numpy" and list(backends.values()).count("numpy") == 1
     assert Core(make_config("keep-v0", backend="auto")).backend == "numba"
 
 
