@@ -115,7 +115,7 @@ def main() -> None:
     args = ap.parse_args()
     min_time = 0.1 if args.quick else 1.0
     if args.scaling:
-        return scaling_main(args.quick)
+        return scaling_main(args.quick, args.backend)
     if args.peers:
         from peers import peers_main
 
@@ -158,12 +158,13 @@ def main() -> None:
         print(f"wrote {path}")
 
 
-def scaling_main(quick: bool) -> None:
-    """Print and write the team-size table (``benchmarks/scaling.py``)."""
+def scaling_main(quick: bool, backend: str = "numpy") -> None:
+    """Print and write the team-size table (``benchmarks/scaling.py``) on ``backend``
+    (``bench_step_scaling.json``; ``bench_step_scaling_<backend>.json`` for another backend)."""
     from scaling import scaling_table
 
     kw = dict(sizes=(9, 27), per_batch=54, min_time=0.05, repeats=1) if quick else {}
-    rows = scaling_table(SETTINGS, **kw)
+    rows = scaling_table({**SETTINGS, "backend": backend}, **kw)
     print(f"{'N':>4} {'k':>4} {'B':>4} {'obs/veh':>8} {'env-steps/s':>12} {'veh-steps/s':>12} "
           f"{'held KiB/env':>12} {'step peak KiB/env':>17}")
     for r in rows:
@@ -171,7 +172,8 @@ def scaling_main(quick: bool) -> None:
               f"{r['env_steps_per_s']:12,.0f} {r['vehicle_steps_per_s']:12,.0f} "
               f"{r['held_bytes_per_env'] / 1024:12,.1f} {r['step_peak_bytes_per_env'] / 1024:17,.1f}")
     if not quick:
-        path = write_json("bench_step_scaling", {"settings": SETTINGS, "scenario": "keep-v0",
+        name = "bench_step_scaling" if backend == "numpy" else f"bench_step_scaling_{backend}"
+        path = write_json(name, {"settings": {**SETTINGS, "backend": backend}, "scenario": "keep-v0",
                                                  "vehicles_per_batch": rows[0]["B"] * rows[0]["N"],
                                                  "rows": rows})
         print(f"wrote {path}")
