@@ -64,6 +64,23 @@ def _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, 
 
 
 @inline
+def _keep_smallest(keys, ids, count, k, key, ident):
+    """Insert ``(key, ident)`` into the ascending ``keys[:count]``, keeping at most ``k``; a key
+    equal to one already kept goes after it (a stable selection: the earlier ident wins ties).
+    Returns the new count."""
+    if count == k and not key < keys[k - 1]:
+        return count
+    at = count if count < k else k - 1
+    while at > 0 and key < keys[at - 1]:
+        keys[at] = keys[at - 1]
+        ids[at] = ids[at - 1]
+        at -= 1
+    keys[at] = key
+    ids[at] = ident
+    return count + 1 if count < k else count
+
+
+@inline
 def _nearest(b, i, kx, ky, held, hist, stale, link, step, ring, k, senders, dist):
     """The k linked senders nearest receiver i (ties: lower index); returns how many."""
     n = held.shape[1]
@@ -82,17 +99,7 @@ def _nearest(b, i, kx, ky, held, hist, stale, link, step, ring, k, senders, dist
         d2 = rx * rx + ry * ry
         if not d2 < _F32_INF:  # NaN or inf: never selected (as the numpy path's bit keys)
             continue
-        if count == k and not d2 < dist[k - 1]:
-            continue
-        at = count if count < k else k - 1
-        while at > 0 and d2 < dist[at - 1]:
-            dist[at] = dist[at - 1]
-            senders[at] = senders[at - 1]
-            at -= 1
-        dist[at] = d2
-        senders[at] = j
-        if count < k:
-            count += 1
+        count = _keep_smallest(dist, senders, count, k, d2, j)
     return count
 
 
@@ -218,17 +225,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                             sd = math.inf
                     else:
                         sd = math.hypot(obstacles[o, 0] - px, obstacles[o, 1] - py) - obstacles[o, 2]
-                    if got == n_ob and not sd < surf[n_ob - 1]:
-                        continue
-                    at = got if got < n_ob else n_ob - 1
-                    while at > 0 and sd < surf[at - 1]:
-                        surf[at] = surf[at - 1]
-                        order[at] = order[at - 1]
-                        at -= 1
-                    surf[at] = sd
-                    order[at] = o
-                    if got < n_ob:
-                        got += 1
+                    got = _keep_smallest(surf, order, got, n_ob, sd, o)
                 for q in range(n_ob):
                     at = ob_start + 4 * q
                     if sonar:
