@@ -94,9 +94,6 @@ def write_curves(history: list[dict[str, float]], out: Path, baseline: float | N
                  title: str = "") -> tuple[Path, Path]:
     """``out/learning_curve.csv`` and ``out/learning_curve.png`` from the rollout ``history``;
     ``baseline`` (m) is drawn as the consensus level (and twice it, dashed)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     out = Path(out)
     csv_path, png_path = out / "learning_curve.csv", out / "learning_curve.png"
     with csv_path.open("w", newline="") as fh:
@@ -104,19 +101,36 @@ def write_curves(history: list[dict[str, float]], out: Path, baseline: float | N
         w.writerow([*CSV_KEYS, "consensus_formation_error_mean"])
         for row in history:
             w.writerow([row.get(k, "") for k in CSV_KEYS] + ["" if baseline is None else baseline])
+    plot_error_curves(history, png_path, [("formation_error_mean", "learned (training episodes)", {})],
+                      baseline, title, ylabel="episode-mean formation error (m)", doubled=True)
+    return csv_path, png_path
+
+
+def plot_error_curves(rows: Sequence[dict[str, float]], png_path: Path,
+                      series: Sequence[tuple[str, str, dict[str, Any]]], baseline: float | None,
+                      title: str = "", ylabel: str = "formation error (m)",
+                      timesteps_label: str = "timesteps", doubled: bool = False) -> Path:
+    """Formation error against timesteps (left) and wall time (right), log scale, written to
+    ``png_path``: one line per ``(row key, legend label, plot keyword arguments)`` of
+    ``series``; ``baseline`` (m) as the consensus level (with ``doubled``, also twice it,
+    dashed). Shared by the SB3 runs and the MARL-library runs."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(10, 4))
     FigureCanvasAgg(fig)
-    for ax_i, (key, label) in enumerate((("timesteps", "timesteps"), ("wall_time_s", "wall time (s)"))):
+    for ax_i, (key, label) in enumerate((("timesteps", timesteps_label), ("wall_time_s", "wall time (s)"))):
         ax = fig.add_subplot(1, 2, ax_i + 1)
-        x = [r[key] for r in history]
-        y = [r["formation_error_mean"] for r in history]
-        ax.plot(x, y, lw=1.2, label="learned (training episodes)")
+        x = [r[key] for r in rows]
+        for y_key, y_label, kwargs in series:
+            ax.plot(x, [r[y_key] for r in rows], label=y_label, **{"lw": 1.2, **kwargs})
         if baseline is not None:
             ax.axhline(baseline, color="k", lw=1.0, label=f"consensus {baseline:.2f} m")
-            ax.axhline(2 * baseline, color="k", lw=0.8, ls="--", label="2 x consensus")
+            if doubled:
+                ax.axhline(2 * baseline, color="k", lw=0.8, ls="--", label="2 x consensus")
         ax.set_yscale("log")
         ax.set_xlabel(label)
-        ax.set_ylabel("episode-mean formation error (m)")
+        ax.set_ylabel(ylabel)
         ax.grid(True, which="both", alpha=0.3)
         if ax_i == 0:
             ax.legend(fontsize=8)
@@ -124,7 +138,7 @@ def write_curves(history: list[dict[str, float]], out: Path, baseline: float | N
         fig.suptitle(title)
     fig.tight_layout()
     fig.savefig(png_path, dpi=100)
-    return csv_path, png_path
+    return png_path
 
 
 def run_figures(model, config: EnvConfig, vecnormalize, history: list[dict[str, float]], out: Path,

@@ -39,12 +39,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any
 
-__all__ = ["Recipe", "RECIPES", "VARIANTS", "LONG_DELAY", "Settings", "recipe_for", "add_recipe_arguments",
-           "resolve_settings", "scaled_extractor_kwargs"]
+__all__ = ["Recipe", "RECIPES", "LEARNABLE_INTERFACE", "VARIANTS", "LONG_DELAY", "Settings", "recipe_for",
+           "add_recipe_arguments", "resolve_settings", "scaled_extractor_kwargs"]
 
 #: Env overrides that make every action of the box safe, and the 0.5 s decision with shaping.
-_LEARNABLE: dict[str, Any] = dict(action_mode="accel", accel_max=0.08, decision_period=0.5,
-                                  shaping="predicted_error", shaping_horizon=2.0)
+LEARNABLE_INTERFACE: dict[str, Any] = dict(action_mode="accel", accel_max=0.08, decision_period=0.5,
+                                           shaping="predicted_error", shaping_horizon=2.0)
 
 #: PPO at a 0.5 s decision: 128 decisions per slot and rollout (8 x 9 slots -> 9216 samples).
 _PPO: dict[str, Any] = dict(n_steps=128, batch_size=2304, n_epochs=5, learning_rate=3e-4,
@@ -90,16 +90,16 @@ _SAC: dict[str, Any] = dict(buffer_size=1_000_000, batch_size=256, learning_star
 
 
 def _recipes(measured_ppo: str, measured_sac: str, ppo_timesteps: int = 5_000_000) -> dict[str, Recipe]:
-    return {"ppo": Recipe(algo="ppo", overrides=dict(_LEARNABLE), hyperparams=dict(_PPO),
+    return {"ppo": Recipe(algo="ppo", overrides=dict(LEARNABLE_INTERFACE), hyperparams=dict(_PPO),
                           timesteps=ppo_timesteps, time_limit=1800.0, measured=measured_ppo),
-            "sac": Recipe(algo="sac", overrides=dict(_LEARNABLE), hyperparams=dict(_SAC),
+            "sac": Recipe(algo="sac", overrides=dict(LEARNABLE_INTERFACE), hyperparams=dict(_SAC),
                           timesteps=5_000_000, time_limit=1800.0, measured=measured_sac)}
 
 
 #: The residual: at most 0.08 m/s^2 (the plain recipes' safe box) on top of the baseline, whose
 #: own authority needs ``accel_max`` 1 m/s^2 (its envelope is 0.3 m/s^2 plus feed-forward).
 _RESIDUAL: dict[str, Any] = dict(base="consensus", scale=0.08)
-_RESIDUAL_ENV: dict[str, Any] = dict(_LEARNABLE, accel_max=1.0)
+_RESIDUAL_ENV: dict[str, Any] = dict(LEARNABLE_INTERFACE, accel_max=1.0)
 
 #: The long-delay setting: a constant 0.7446 s delay, 1.5 x the effective consensus delay margin
 #: of keep-v1 (``baselines.evaluate.consensus_margin``, 0.496 s).

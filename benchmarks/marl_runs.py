@@ -33,14 +33,15 @@ from typing import Any
 
 import numpy as np
 
+from baselines.curves import plot_error_curves
+from baselines.recipes import LEARNABLE_INTERFACE
 from benchmarks.common import RESULTS, machine_info
 
 __all__ = ["LEARNABLE", "CSV_KEYS", "write_curves", "ci95", "main"]
 
 OUT = RESULTS / "learning"
-#: The env interface of the v1 recipes (``baselines.recipes._LEARNABLE``), spelled out.
-LEARNABLE: dict[str, Any] = dict(action_mode="accel", accel_max=0.08, decision_period=0.5,
-                                 shaping="predicted_error", shaping_horizon=2.0)
+#: The env interface of the v1 recipes.
+LEARNABLE: dict[str, Any] = dict(LEARNABLE_INTERFACE)
 #: Columns of the CSV, one row per iteration.
 CSV_KEYS = ("iteration", "env_steps", "timesteps", "wall_time_s", "episodes",
             "formation_error_mean", "formation_error", "reward_mean")
@@ -58,34 +59,16 @@ def ci95(values: Sequence[float]) -> tuple[float, float]:
 def write_curves(rows: list[dict[str, float]], path: Path, title: str,
                  baseline: float | None = None) -> tuple[Path, Path]:
     """``path.csv`` and ``path.png`` (formation error vs timesteps and vs wall time)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
     csv_path, png_path = path.with_suffix(".csv"), path.with_suffix(".png")
     with csv_path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_KEYS)
         for row in rows:
             w.writerow([row.get(k, "") for k in CSV_KEYS])
-    fig = Figure(figsize=(10, 4))
-    FigureCanvasAgg(fig)
-    for i, (key, label) in enumerate((("timesteps", "timesteps (env steps x vehicles)"),
-                                      ("wall_time_s", "wall time (s)"))):
-        ax = fig.add_subplot(1, 2, i + 1)
-        x = [r[key] for r in rows]
-        ax.plot(x, [r["formation_error_mean"] for r in rows], lw=1.2, label="episode mean")
-        ax.plot(x, [r["formation_error"] for r in rows], lw=0.8, alpha=0.7, label="episode end")
-        if baseline is not None:
-            ax.axhline(baseline, color="k", lw=1.0, label=f"consensus {baseline:.2f} m")
-        ax.set_yscale("log")
-        ax.set_xlabel(label)
-        ax.set_ylabel("formation error of training episodes (m)")
-        ax.grid(True, which="both", alpha=0.3)
-        if i == 0:
-            ax.legend(fontsize=8)
-    fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(png_path, dpi=100)
+    plot_error_curves(rows, png_path, [("formation_error_mean", "episode mean", {}),
+                                       ("formation_error", "episode end", dict(lw=0.8, alpha=0.7))],
+                      baseline, title, ylabel="formation error of training episodes (m)",
+                      timesteps_label="timesteps (env steps x vehicles)")
     return csv_path, png_path
 
 
