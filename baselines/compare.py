@@ -19,7 +19,7 @@ import numpy as np
 
 from .curves import evaluate_deterministic
 
-__all__ = ["compare_with_consensus", "main"]
+__all__ = ["compare_with_consensus", "summarise", "main"]
 
 
 def compare_with_consensus(run: str | Path, seeds: Sequence[int],
@@ -44,14 +44,18 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     out: dict[str, Any] = {"run": str(run), "seeds": list(seeds), "overrides": overrides,
                            "learned_label": LABEL if residual is not None else "learned"}
     for label, per in (("learned", learned), ("consensus", {k: cons[k] for k in learned})):
-        out[label] = {}
-        for key, values in per.items():
-            v = np.asarray(values, float)
-            fin = v[np.isfinite(v)]
-            half = 1.96 * fin.std(ddof=1) / np.sqrt(len(fin)) if len(fin) > 1 else float("nan")
-            out[label][key] = {"mean": float(fin.mean()) if len(fin) else float("nan"),
-                               "ci95": float(half), "finite": int(len(fin))}
+        out[label] = {key: summarise(values) for key, values in per.items()}
     return out
+
+
+def summarise(values: Any) -> dict[str, float]:
+    """Mean and 95 % half-width ``1.96 s / sqrt(n)`` of the finite ``values`` (NaN when fewer
+    than two), and how many were finite."""
+    v = np.asarray(values, float)
+    fin = v[np.isfinite(v)]
+    half = 1.96 * fin.std(ddof=1) / np.sqrt(len(fin)) if len(fin) > 1 else float("nan")
+    return {"mean": float(fin.mean()) if len(fin) else float("nan"), "ci95": float(half),
+            "finite": int(len(fin))}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -43,10 +43,10 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from uuv_env import make_config
 
+from .compare import summarise
 from .factory import make_policy
 from .link_measure import step_cost_rows
 from .policies import run_batched
@@ -79,14 +79,6 @@ REAL_GRID: tuple[tuple[str, dict], ...] = (
 MODELS = Path(__file__).resolve().parents[1] / "models"
 #: Team metrics reported per case.
 METRICS = ("formation_error_mean", "formation_error", "formed", "reform_time", "collisions")
-
-
-def summarise(values: Any) -> dict[str, float]:
-    """Mean and 95 % half-width ``1.96 s / sqrt(n)`` of the finite ``values``; NaN when none."""
-    v = np.asarray(values, float)
-    fin = v[np.isfinite(v)]
-    half = 1.96 * fin.std(ddof=1) / math.sqrt(len(fin)) if len(fin) > 1 else math.nan
-    return {"mean": float(fin.mean()) if len(fin) else math.nan, "ci95": float(half), "finite": int(len(fin))}
 
 
 def run_case(scenario: str, overrides: dict, seeds: list[int], policy: str,
