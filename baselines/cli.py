@@ -2,11 +2,11 @@
 
 - ``demo`` (the default) rolls out one scenario with the scripted consensus baseline, random
   actions (``--policy random``) or a trained model (``--policy PATH``: a run directory written
-  by ``baselines.train``, or its ``model.zip``), prints the formation metrics and writes a PNG
+  by ``baselines.learning.train``, or its ``model.zip``), prints the formation metrics and writes a PNG
   of the trajectories and the formation error over time.
 - ``scenarios`` lists the registered scenarios.
-- ``evaluate`` and ``train`` forward their arguments to ``baselines.evaluate`` and
-  ``baselines.train`` (``uuv-env evaluate --help`` shows theirs); both need the ``rl`` extra.
+- ``evaluate`` and ``train`` forward their arguments to ``baselines.evaluation.evaluate`` and
+  ``baselines.learning.train`` (``uuv-env evaluate --help`` shows theirs); both need the ``rl`` extra.
 
 The CLI lives in ``baselines`` because it uses the baselines; ``uuv_env`` never imports
 ``baselines``.
@@ -27,20 +27,21 @@ from uuv_env import list_scenarios, make_env
 from uuv_env.env import UUVFormationEnv
 from uuv_env.extras import require_rl
 
-from .threads import add_threads_argument, threads_from_command_line
+from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["main", "demo", "build_parser", "FORWARDED"]
 
-FORWARDED: dict[str, str] = {
-    "evaluate": "policies x scenarios x seeds x delays on identical episodes (baselines.evaluate)",
-    "train": "train one shared SB3 policy on the batched vector env (baselines.train)",
+FORWARDED: dict[str, tuple[str, str]] = {
+    "evaluate": ("baselines.evaluation.evaluate",
+                 "policies x scenarios x seeds x delays on identical episodes"),
+    "train": ("baselines.learning.train", "train one shared SB3 policy on the batched vector env"),
 }
-"""Subcommands whose arguments go unchanged to ``baselines.<name>.main``."""
+"""Subcommands whose arguments go unchanged to ``<module>.main``: name -> (module, help)."""
 
 
 def is_model_path(policy: str) -> bool:
     """Whether ``policy`` is meant as a trained model's path: anything not a registered name."""
-    from .factory import POLICIES
+    from baselines.scripted.registry import POLICIES
 
     return policy not in POLICIES
 
@@ -53,29 +54,29 @@ def demo_env_and_policy(policy: str, scenario: str | None,
     on); ``scenario`` must then be None or the model's scenario.
     """
     if is_model_path(policy):
-        from .factory import POLICIES
+        from baselines.scripted.registry import POLICIES
 
         path = Path(policy).resolve()
         if not path.exists():
             raise ValueError(f"--policy {policy!r} is neither a registered policy "
                              f"({', '.join(POLICIES.list())}) nor an existing model path (a "
-                             "baselines.train run directory or its model.zip)")
+                             "baselines.learning.train run directory or its model.zip)")
         require_rl("uuv-env demo --policy PATH")
-        from .sb3_policy import SB3Policy, load_model
+        from baselines.learning.sb3_policy import SB3Policy, load_model
 
         model, config, stats = load_model(path)
         if scenario is not None and scenario != config.scenario:
             raise ValueError(f"--scenario {scenario!r}: the model at {policy} was trained on "
                              f"{config.scenario!r}; omit --scenario or pass {config.scenario!r}")
         env = UUVFormationEnv(config=config, **overrides)
-        from .residual import make_residual_core, residual_of
+        from baselines.learning.residual import make_residual_core, residual_of
 
         residual = residual_of(path)
         if residual is not None:  # PPO residual on consensus: the baseline runs underneath
             env.core = make_residual_core(env.config, 1, residual)
         pol = SB3Policy(model, stats, config.num_vehicles)
         return env, pol.act
-    from .factory import make_policy
+    from baselines.scripted.registry import make_policy
 
     if policy != "random":
         overrides = {"action_mode": "accel", **overrides}
@@ -156,22 +157,22 @@ def build_parser() -> argparse.ArgumentParser:
                    help="default obstacle-v1 (a trained model: its own scenario)")
     d.add_argument("--policy", default="consensus",
                    help="consensus | consensus-current | random | PATH of a trained model "
-                        "(a baselines.train run directory or its model.zip)")
+                        "(a baselines.learning.train run directory or its model.zip)")
     d.add_argument("--seed", type=int, default=0)
     d.add_argument("--delay", type=float, default=None, help="constant delay in s")
     d.add_argument("--max-cycles", type=int, default=None)
     d.add_argument("--out", default="out")
     add_threads_argument(d)
     sub.add_parser("scenarios", help="list the registered scenarios")
-    for name, text in FORWARDED.items():
-        sub.add_parser(name, help=text + "; needs the rl extra", add_help=False)
+    for name, (module, text) in FORWARDED.items():
+        sub.add_parser(name, help=f"{text} ({module}); needs the rl extra", add_help=False)
     return parser
 
 
 def forward(command: str, argv: list[str]) -> int:
-    """Run ``baselines.<command>.main(argv)`` after checking for the ``rl`` extra."""
+    """Run the subcommand's module ``main(argv)`` after checking for the ``rl`` extra."""
     require_rl(f"uuv-env {command}")
-    mod = importlib.import_module(f"baselines.{command}")
+    mod = importlib.import_module(FORWARDED[command][0])
     result = mod.main(argv)  # evaluate returns its results, train the run directory
     return result if isinstance(result, int) else 0
 

@@ -23,9 +23,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from common import write_json
 
-from baselines.avoidance import scripted_policy
-from baselines.consensus import ConsensusPolicy
-from baselines.policies import run_batched
+from baselines.scripted.registry import scripted_policy
+from baselines.scripted.consensus import ConsensusPolicy
+from baselines.scripted.base import run_batched
 from uuv_env import make_env
 from uuv_env.core import Core
 from uuv_env.env import make_config

@@ -35,8 +35,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, machine_info, write_json
 
 import baselines.assignment as A
-from baselines.factory import make_policy
-from baselines.policies import run_batched
+from baselines.scripted.registry import make_policy
+from baselines.scripted.base import run_batched
 from uuv_env.env import make_config
 from uuv_env.planning import cost_matrix, make_planner
 

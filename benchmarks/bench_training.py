@@ -149,7 +149,7 @@ def _settings(algo: str, n_steps: int, slots: int) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    from baselines.train import parse_overrides
+    from baselines.learning.train import parse_overrides
 
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--scenario", default="keep-v0")

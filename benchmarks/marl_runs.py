@@ -1,6 +1,6 @@
 """Learning curves of BenchMARL (MAPPO, IPPO) and RLlib (PPO) on a uuv_env scenario.
 
-Each run trains on the learnable v1 interface of the SB3 recipes (``baselines/recipes.py``:
+Each run trains on the learnable v1 interface of the SB3 recipes (``baselines/learning/recipes.py``:
 acceleration actions of at most 0.08 m/s^2, a 0.5 s decision, the predicted-error shaping)
 with a small initial exploration noise and one torch thread, and records per iteration the
 episode-mean and final formation error (m) of the training episodes that ended in it (with
@@ -33,8 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.curves import plot_error_curves
-from baselines.recipes import LEARNABLE_INTERFACE
+from baselines.learning.curves import plot_error_curves
+from baselines.learning.recipes import LEARNABLE_INTERFACE
 from benchmarks.common import RESULTS, machine_info
 
 __all__ = ["LEARNABLE", "CSV_KEYS", "write_curves", "ci95", "main"]
@@ -86,7 +86,7 @@ def _consensus(scenario: str, seeds: Sequence[int]) -> float | None:
     """The scripted consensus controller's mean episode-mean error on ``seeds`` (None if the
     baselines cannot run in this venv)."""
     try:
-        from baselines.curves import consensus_level
+        from baselines.learning.curves import consensus_level
         from uuv_env import make_config
     except ImportError:
         return None
@@ -136,7 +136,7 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     """Run, write CSV/PNG/JSON, print the summary; returns the JSON payload."""
     args = _parser().parse_args(argv)
-    from baselines.threads import set_torch_threads
+    from baselines.learning.threads import set_torch_threads
     from uuv_env.integrations import parse_fields
 
     algo = args.algorithm or ("mappo" if args.library == "benchmarl" else "ppo")

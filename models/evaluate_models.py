@@ -5,12 +5,12 @@ Usage: ``python -m models.evaluate_models [--seeds 20] [--first-seed 10000] [mod
 For each model directory: the episode is the model's saved config with ``max_cycles`` of the
 *scenario* (the full episode, even if training used shorter ones) and its own comm setting;
 the learned policy (deterministic, VecNormalize observation statistics) and the tuned consensus
-controller with avoidance (``baselines.avoidance.scripted_policy``) run on the same seeds
-through ``baselines.policies.run_batched``: ``consensus`` on the scenario's own default config
+controller with avoidance (``baselines.scripted.registry.scripted_policy``) run on the same seeds
+through ``baselines.scripted.base.run_batched``: ``consensus`` on the scenario's own default config
 with the model's communication setting (the comparator; the same physics, delay and episodes),
 ``consensus_same_config`` on the model's config (its action parametrisation, e.g.
 ``accel_max``), for reference. A residual model ("PPO residual on consensus",
-``baselines/residual.py``) runs with its scripted baseline underneath. Prints the episode-mean
+``baselines/learning/residual.py``) runs with its scripted baseline underneath. Prints the episode-mean
 and final formation error (mean and 95 % CI over seeds), collisions and minimum separation.
 """
 
@@ -23,8 +23,8 @@ import warnings
 
 import numpy as np
 
-from baselines.policies import BatchPolicy, run_batched
-from baselines.train import load_trained
+from baselines.scripted.base import BatchPolicy, run_batched
+from baselines.learning.train import load_trained
 from uuv_env import make_config
 
 
@@ -34,7 +34,7 @@ COMM_KEYS = ("delay", "delay_time", "delay_jitter", "packet_loss")
 
 
 class SB3Policy(BatchPolicy):
-    """A model trained by baselines.train as a BatchPolicy (shared policy over vehicles)."""
+    """A model trained by baselines.learning.train as a BatchPolicy (shared policy over vehicles)."""
 
     def __init__(self, model, stats, num_vehicles: int) -> None:
         super().__init__(num_vehicles)
@@ -55,8 +55,8 @@ def _ci(x: np.ndarray) -> tuple[float, float]:
 
 
 def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict:
-    from baselines.residual import LABEL, make_residual_core, residual_of
-    from baselines.train import _resolve_path
+    from baselines.learning.residual import LABEL, make_residual_core, residual_of
+    from baselines.learning.train import _resolve_path
 
     model, config, stats = load_trained(path)  # no pickle: JSON + safetensors, manifest checked
     residual = residual_of(_resolve_path(path))
@@ -64,7 +64,7 @@ def evaluate(path: str, seeds: list[int], overrides: dict | None = None) -> dict
     full = make_config(scenario).max_cycles
     config = config.with_overrides(max_cycles=full, **(overrides or {}))
     rows = {}
-    from baselines.avoidance import scripted_policy
+    from baselines.scripted.registry import scripted_policy
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         # the scenario's own config (thrust actions) with the model's communication setting

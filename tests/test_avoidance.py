@@ -5,9 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.avoidance import ObstacleAvoidance, clearance_profile, scripted_policy, soft_positive
-from baselines.consensus import ConsensusPolicy
-from baselines.policies import WorldObservation, run_batched
+from baselines.scripted.avoidance import ObstacleAvoidance, clearance_profile, soft_positive
+from baselines.scripted.registry import scripted_policy
+from baselines.scripted.consensus import ConsensusPolicy
+from baselines.scripted.base import WorldObservation, run_batched
 from uuv_env.env import make_config
 from uuv_env.scenarios import get_scenario
 

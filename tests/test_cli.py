@@ -77,7 +77,7 @@ def test_make_vec_env_without_rl_extra_gives_the_install_hint(monkeypatch):
 def test_train_defaults_to_one_torch_thread():
     """Catches `uuv-env train` inheriting torch's default thread count (5-10x slower PPO on a
     shared 2-core machine); 0 keeps torch's default."""
-    from baselines.train import build_parser
+    from baselines.learning.train import build_parser
 
     assert build_parser().parse_args(["--out", "x"]).threads == 1
     assert build_parser().parse_args(["--out", "x", "--threads", "0"]).threads == 0

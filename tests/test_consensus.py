@@ -9,9 +9,9 @@ import warnings
 import numpy as np
 import pytest
 
-from baselines.consensus import (ConsensusPolicy, delay_margin, network_matrix,
+from baselines.scripted.consensus import (ConsensusPolicy, delay_margin, network_matrix,
                                  simulate_linear_network, tau_star)
-from baselines.policies import decode_world, run_batched
+from baselines.scripted.base import decode_world, run_batched
 from uuv_env import comms, make_env
 from uuv_env.core import Core
 from uuv_env.dynamics import VehicleParams
@@ -124,7 +124,7 @@ def _vehicle_run(factor: float, seconds: float = 20.0):
     run = run_batched(pol, cfg, [3], scenario=_straight_keep())
     err = run.formation_error[:, 0]
     windows = err.reshape(10, -1).max(axis=1)  # peak error in each tenth of the run
-    from baselines.consensus import effective_delay
+    from baselines.scripted.consensus import effective_delay
 
     # at a 0.01 s control period the effective delay is within 0.015 s of the nominal one
     assert factor * tau <= effective_delay(cfg) <= factor * tau + 0.015
@@ -263,7 +263,7 @@ def test_neighbour_hand_errors_equal_the_neighbours_own_delayed(frame):
 def test_effective_delay_rounds_up_and_adds_half_a_period():
     """Catches tables labelled by the nominal delay: the env rounds up to control periods and
     the zero-order hold adds about T/2 (0.8 tau* nominal runs at ~0.9 tau* when T = 0.1 s)."""
-    from baselines.consensus import constant_delay_for, effective_delay
+    from baselines.scripted.consensus import constant_delay_for, effective_delay
 
     cfg = make_config("keep-v0", delay="constant", delay_time=0.8 * 0.496)
     assert effective_delay(cfg) == pytest.approx(0.4 + 0.05)
@@ -282,7 +282,7 @@ def test_saturated_baseline_stays_bounded_beyond_the_margin():
     """Catches a claim the docs make: the tuned (saturated) baseline keeps keep-v1 formed at an
     effective delay of 1.5 tau*, where the linear law is unstable (the unsaturated law's growth
     is checked above)."""
-    from baselines.consensus import constant_delay_for, effective_delay
+    from baselines.scripted.consensus import constant_delay_for, effective_delay
 
     base = make_config("keep-v1")
     tau = ConsensusPolicy.tuned(base, warn=False).margin

@@ -73,8 +73,8 @@ def test_rk4_relative_form_matches_the_reference_derivatives(accel):
 
 def test_scripted_baseline_holds_formation_in_a_current():
     """Catches the baseline's standing offset in a current (1.35-1.59 m with v0's rates)."""
-    from baselines.factory import make_policy
-    from baselines.policies import run_batched
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.base import run_batched
 
     cfg = make_config("keep-v1", current=(0.0, 0.3))
     run = run_batched(make_policy("consensus", cfg, warn=False), cfg, list(range(4)))

@@ -1,4 +1,4 @@
-"""Evaluation plots (baselines/eval_plots.py): titles and panels that match the data."""
+"""Evaluation plots (baselines/evaluation/plots.py): titles and panels that match the data."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from baselines import eval_plots
+from baselines.evaluation import plots as eval_plots
 
 
 def test_keep_v0_gets_no_reform_panels():

@@ -1,4 +1,4 @@
-"""baselines.evaluate end to end on a tiny grid (2 seeds, short episodes), and its pieces."""
+"""baselines.evaluation.evaluate end to end on a tiny grid (2 seeds, short episodes), and its pieces."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from baselines.eval_plots import summarize
-from baselines.evaluate import (METRICS, CommSetting, PolicySpec, build_cell_policy, comm_settings,
+from baselines.evaluation.plots import summarize
+from baselines.evaluation.evaluate import (METRICS, CommSetting, PolicySpec, build_cell_policy, comm_settings,
                                 consensus_margin, evaluate, main, resolve_policies, run_cell,
                                 with_learned_planners)
 from uuv_env.env import make_config
@@ -74,7 +74,7 @@ def test_comm_settings_and_margin():
     assert dict(grid["none"].overrides)["delay"] == "none" and grid["none"].max_delay_s == 0.0
     dflt = make_config("keep-v0")
     assert grid["default"].max_delay_s == pytest.approx(dflt.max_delay)
-    from baselines.consensus import effective_delay
+    from baselines.scripted.consensus import effective_delay
 
     eff = effective_delay(make_config("keep-v0", **dict(grid["1.5margin"].overrides)))
     assert abs(eff - 1.5 * tau) <= 0.05 + 1e-9
@@ -127,7 +127,7 @@ def test_sb3_model_is_evaluated_with_its_config(tmp_path):
     is not discovered for its scenario, or a checkpoint of a running training that cannot be
     evaluated."""
     pytest.importorskip("stable_baselines3")
-    from baselines.train import main as train_main
+    from baselines.learning.train import main as train_main
 
     run = tmp_path / "models" / "keep-v0" / "ppo"
     train_main(["--scenario", "keep-v0", "--timesteps", "300", "--seed", "0", "--out", str(run),
@@ -168,7 +168,7 @@ def test_reset_planner_shares_the_reset_plan():
 
 
 def test_cli_forwards_evaluate(tmp_path):
-    """Catches a broken ``uuv-env evaluate`` entry point (not forwarded to baselines.evaluate,
+    """Catches a broken ``uuv-env evaluate`` entry point (not forwarded to baselines.evaluation.evaluate,
     or a non-integer exit status from the returned results)."""
     from baselines.cli import main as cli_main
 
@@ -182,7 +182,7 @@ def test_cli_forwards_evaluate(tmp_path):
 def test_consensus_is_the_scripted_baseline_everywhere():
     """Catches the evaluation's "consensus" drifting from the CLI's make_policy("consensus"):
     both must be the consensus controller with avoidance; "consensus-bare" drops avoidance."""
-    from baselines.evaluate import resolve_policies
+    from baselines.evaluation.evaluate import resolve_policies
 
     specs, _ = resolve_policies(["consensus", "scripted:iaco", "consensus-bare"], ["reform-v0"])
     assert [s.kind for s in specs] == ["consensus", "consensus", "consensus-bare"]
@@ -217,8 +217,8 @@ def test_pinning_baseline_is_a_grid_policy_and_beats_coupled_consensus_on_keep_v
     grid's ``pinning[:PLANNER]``), built with the wrong gains, or coupled after all: on keep-v1
     it must hold the formation tighter than the coupled consensus law, which waits for the
     leaders' slow common mode to spread through the follower links."""
-    from baselines.factory import make_policy
-    from baselines.slow_link import SlowLinkConsensus
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.slow_link import SlowLinkConsensus
 
     cfg = make_config("keep-v1")
     pol = make_policy("pinning", cfg)

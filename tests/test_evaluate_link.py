@@ -6,8 +6,8 @@ import math
 import numpy as np
 import pytest
 
-from baselines.evaluate_link import GRID, REAL_GRID, evaluate, summarise, write_outputs
-from baselines.slow_link import schedule_interval
+from baselines.experiments.evaluate_link import GRID, REAL_GRID, evaluate, summarise, write_outputs
+from baselines.scripted.slow_link import schedule_interval
 from uuv_env import make_config
 
 

@@ -64,3 +64,44 @@ def test_no_import_circle(package):
     for m in sorted(graph):
         if m not in state:
             visit(m, [m])
+
+
+#: The trades of ``baselines`` from the bottom up; a package may import only those below it
+#: (``docs/design.md``, "Import rules"). ``cli`` and the package ``__init__`` sit on top.
+BASELINE_LAYERS = ("assignment", "scripted", "learning", "evaluation", "experiments")
+
+
+def _trade(module: str) -> str | None:
+    parts = module.split(".")
+    return parts[1] if len(parts) > 2 and parts[1] in BASELINE_LAYERS else None
+
+
+def test_baselines_trades_import_only_downward():
+    """Catches an upward import between the trades of ``baselines`` (e.g. ``learning`` reaching
+    into ``evaluation`` for a metric list) and any import of ``cli`` or the one-off experiments."""
+    bad = []
+    for module, deps in _imports("baselines").items():
+        own = _trade(module)
+        for dep in deps:
+            if dep == "baselines.cli" and module != "baselines.cli":
+                bad.append(f"{module} -> {dep}")
+            theirs = _trade(dep)
+            if own is None or theirs is None or own == theirs:
+                continue
+            if BASELINE_LAYERS.index(theirs) > BASELINE_LAYERS.index(own):
+                bad.append(f"{module} -> {dep}")
+    assert not bad, bad
+
+
+def test_every_baselines_module_belongs_to_a_trade():
+    """Catches a new module dropped into the flat ``baselines/`` folder instead of its trade."""
+    loose = sorted(p.name for p in (ROOT / "baselines").glob("*.py"))
+    assert loose == ["__init__.py", "cli.py"], loose
+
+
+def test_public_api_resolves_lazily():
+    """Catches a name in ``baselines.__all__`` that no longer exists, and ``import baselines``
+    pulling in torch."""
+    code = ("import sys, baselines; assert 'torch' not in sys.modules; "
+            "[getattr(baselines, n) for n in baselines.__all__]")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)

@@ -80,7 +80,7 @@ def test_pinned_information_travels_no_faster_than_the_links():
     with one pinned vehicle and a constant delay of D steps, a change in the leader's action at
     step k0 may show in the observation of the vehicle at graph distance d no earlier than
     k0 + d * D steps (it does arrive, later, through the followers' reactions)."""
-    from baselines.factory import make_policy
+    from baselines.scripted.registry import make_policy
 
     n, d_steps, k0 = 6, 5, 40
     cfg = make_config("keep-v1", num_vehicles=n, topology="given", adjacency=_chain(n),
@@ -139,8 +139,8 @@ def test_navigation_drift_grows_without_links_and_stays_bounded_with_them():
     distance a vehicle steering by that fix would end off its slot), while pinned vehicles
     stay exact. With the leaders' links, the leaders-only consensus baseline finds its slot
     through acoustic ranging and stays near it under the same drift."""
-    from baselines.factory import make_policy
-    from baselines.policies import run_batched
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.base import run_batched
 
     sigma, steps, envs = 0.3, 400, 64
     cfg = make_config("keep-v0", nav_drift=sigma, pinned=(0,), obs_frame="world",

@@ -277,9 +277,9 @@ def test_ring_covers_the_delivery_age():
 
 # ----------------------------------------------------------------------------- baseline
 def test_scripted_baseline_switches_to_slow_link_policy_beyond_the_margin():
-    from baselines.consensus import ConsensusPolicy
-    from baselines.factory import make_policy
-    from baselines.slow_link import SlowLinkConsensus, schedule_interval
+    from baselines.scripted.consensus import ConsensusPolicy
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.slow_link import SlowLinkConsensus, schedule_interval
     from uuv_env.scenarios import get_scenario
 
     sc = get_scenario("obstacle-real-v1")
@@ -295,9 +295,9 @@ def test_scripted_baseline_switches_to_slow_link_policy_beyond_the_margin():
 def test_slow_link_policy_ignores_leader_messages_older_than_a_design_change():
     """After the single-file event at t = 20 s a leader's message sent before it refers to the
     old slots: the policy's own-error estimate must not use it (it would be ~10-30 m off)."""
-    from baselines.factory import make_policy
-    from baselines.information import fill_relative
-    from baselines.policies import decode_world
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.information import fill_relative
+    from baselines.scripted.base import decode_world
 
     core = _core(scenario="obstacle-v1", vehicle="default", modem="psk_5k", medium_access="tdma",
                  nav_drift=0.0, ranging_noise=0.0)
@@ -322,7 +322,7 @@ def test_slow_link_policy_ignores_leader_messages_older_than_a_design_change():
 
 def test_scripted_baseline_forms_the_column_on_the_psk_tdma_link():
     """TDMA on the 5 kbit/s modem (6.3 s frame): the single file is formed by t = 90 s."""
-    from baselines.factory import make_policy
+    from baselines.scripted.registry import make_policy
 
     core = _core(scenario="obstacle-v1", modem="psk_5k", medium_access="tdma", loss_model="physical")
     pol = make_policy("consensus", core.config)
@@ -336,8 +336,8 @@ def test_scripted_baseline_forms_the_column_on_the_psk_tdma_link():
 def test_finned_autopilot_steers_towards_the_course_and_holds_formation():
     """A course to port gives positive rudder (psi grows); the scripted baseline keeps keep-v1's
     wedge with the finned vehicle within 1.5 m at the end, without contact."""
-    from baselines.factory import make_policy
-    from baselines.finned_autopilot import FinnedAutopilot
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.finned_autopilot import FinnedAutopilot
 
     ap = FinnedAutopilot(FINNED_PRESETS["remus100_finned"])
     heading = np.array([[[1.0, 0.0]]])

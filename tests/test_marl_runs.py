@@ -8,7 +8,7 @@ import math
 import pytest
 
 from benchmarks.marl_runs import CSV_KEYS, LEARNABLE, _summary, ci95, main, write_curves
-from baselines.recipes import RECIPES
+from baselines.learning.recipes import RECIPES
 
 
 def _row(i: int, err: float, episodes: int = 10) -> dict[str, float]:

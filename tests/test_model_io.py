@@ -1,5 +1,5 @@
 """Models that cannot run code: the safetensors + JSON format, the trust gate on pickles, the
-manifest, and the shipped models (baselines/model_io.py, baselines/run_files.py)."""
+manifest, and the shipped models (baselines/learning/model_io.py, baselines/learning/run_files.py)."""
 
 from __future__ import annotations
 
@@ -17,10 +17,10 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("safetensors")
 
-from baselines.model_io import (UntrustedModelError, convert_legacy, load_model_folder,
+from baselines.learning.model_io import (UntrustedModelError, convert_legacy, load_model_folder,
                                 predict_rows, sample_observations)
-from baselines.run_files import RunFileError, atomic_write_json, safe_dir
-from baselines.train import load_trained, main as train_main
+from baselines.learning.run_files import RunFileError, atomic_write_json, safe_dir
+from baselines.learning.train import load_trained, main as train_main
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--scenario", "keep-v0", "--num-envs", "1", "--n-steps", "16", "--batch-size", "72", "--n-epochs", "1",
@@ -63,8 +63,8 @@ def test_tampered_pickle_is_refused_without_trust_and_its_payload_does_not_run(t
     payload must raise UntrustedModelError (saying why) from load_trained, the SB3 policy
     loader and evaluation, and the payload must not run; with trust it does run (the test's
     payload is real)."""
-    from baselines.evaluate import evaluate
-    from baselines.sb3_policy import load_model
+    from baselines.evaluation.evaluate import evaluate
+    from baselines.learning.sb3_policy import load_model
 
     marker = tmp_path / "marker"
     folder = _tampered_legacy_folder(tmp_path / "evil", marker)

@@ -29,7 +29,7 @@ def test_scales_follow_the_named_fields(offset):
 def test_scaled_observations_of_a_held_formation_are_order_one():
     """Catches scales far from the values a vehicle sees: while the consensus baseline holds
     keep-v1, the scaled observations stay within +-10 (the clip) and most entries of order 1."""
-    from baselines.factory import make_policy
+    from baselines.scripted.registry import make_policy
 
     cfg = make_config("keep-v1", max_cycles=200)
     core = Core(cfg, num_envs=2)

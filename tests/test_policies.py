@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines.consensus import ConsensusPolicy
-from baselines.policies import (BatchPolicy, Policy, RandomPolicy, agent_name, decode_world,
+from baselines.scripted.consensus import ConsensusPolicy
+from baselines.scripted.base import (BatchPolicy, Policy, RandomPolicy, agent_name, decode_world,
                                 run_batched, to_obs_frame)
 from uuv_env import make_env
 from uuv_env.core import Core
@@ -117,7 +117,7 @@ def test_make_policy_builds_every_named_baseline_for_the_pettingzoo_env():
     Policy for every name that acts dict -> dict in the env's action space (accel mode, as the
     CLI sets it), the scripted ones with the avoidance and the named variant; an unknown name
     is a ValueError."""
-    from baselines.factory import POLICY_NAMES, make_policy
+    from baselines.scripted.registry import POLICY_NAMES, make_policy
 
     env = make_env("obstacle-v0", action_mode="accel", max_cycles=5)
     for name in POLICY_NAMES:

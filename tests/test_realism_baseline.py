@@ -4,19 +4,19 @@ and the pieces it rests on: the leader's reform picture carried to now under a s
 
 Delay against margin: the tuned gains' consensus margin (leaders pinned) is 0.34 s, the TDMA
 frame 34.2 s and the env's effective delay (age at delivery 4.8 s plus half a period) 4.85 s;
-the baseline therefore runs the pinning-only law of ``baselines/slow_link.py``."""
+the baseline therefore runs the pinning-only law of ``baselines/scripted/slow_link.py``."""
 
 import warnings
 
 import numpy as np
 import pytest
 
-from baselines.avoidance import ObstacleAvoidance
-from baselines.consensus import effective_delay
-from baselines.factory import make_policy
-from baselines.link_measure import _margin
-from baselines.policies import run_batched
-from baselines.slow_link import SlowLinkConsensus, schedule_interval
+from baselines.scripted.avoidance import ObstacleAvoidance
+from baselines.scripted.consensus import effective_delay
+from baselines.scripted.registry import make_policy
+from baselines.experiments.link_measure import _margin
+from baselines.scripted.base import run_batched
+from baselines.scripted.slow_link import SlowLinkConsensus, schedule_interval
 from uuv_env.config import EnvConfig
 from uuv_env.core import Core
 from uuv_env.scenarios import get_scenario
@@ -53,7 +53,7 @@ def test_obstacle_real_v1_forms(real_run):
     """Catches a baseline that does not re-form on the slow link or touches (0 of 3 formed, 15
     contacts before the saturated approach, slot-side passage and carried reform picture; 1
     contact here, seed 0, before the unheard vehicles were planned at their slots). Measured over
-    seeds 0-19 and 10000-10019: 40/40 formed, no contact (``baselines/slow_link.py``)."""
+    seeds 0-19 and 10000-10019: 40/40 formed, no contact (``baselines/scripted/slow_link.py``)."""
     s = real_run.summary
     assert np.all(s["formed"]), s["formation_error"]
     assert np.all(s["formation_error"] < 0.5), s["formation_error"]
@@ -96,7 +96,7 @@ def test_leader_picture_is_carried_with_the_formation():
 def test_approach_error_saturates_the_closing_speed(monkeypatch):
     """Catches an unsaturated pinning term (a 20 m error asks for 4 m/s), a round saturation
     where the ellipse (3 m along the slot's track, 2.5 m across) is asked for, and bad input."""
-    from baselines.consensus import ConsensusPolicy
+    from baselines.scripted.consensus import ConsensusPolicy
 
     cfg = _cfg()
     pol = SlowLinkConsensus(cfg, approach_error=2.5, approach_error_along=3.0, gamma=1.5,

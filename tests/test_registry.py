@@ -41,7 +41,7 @@ def test_name_validator_runs_on_register():
 def test_planners_solvers_and_policies_share_the_style():
     """Catches a registry of the project that does not say 'unknown <kind> ...; registered:'."""
     import baselines.assignment as A
-    from baselines.factory import POLICIES, make_policy
+    from baselines.scripted.registry import POLICIES, make_policy
     from uuv_env import EnvConfig
     from uuv_env.planning import make_planner
 

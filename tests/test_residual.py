@@ -1,4 +1,4 @@
-"""PPO residual on consensus (baselines/residual.py) and the recipes and variants that use it."""
+"""PPO residual on consensus (baselines/learning/residual.py) and the recipes and variants that use it."""
 
 from __future__ import annotations
 
@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import baselines.assignment  # noqa: F401  (registers the planners obstacle-v1 may use)
-from baselines.factory import make_policy
-from baselines.policies import BatchPolicy, run_batched
-from baselines.residual import (ResidualCore, ResidualSpec, make_residual_core, residual_of,
+from baselines.scripted.registry import make_policy
+from baselines.scripted.base import BatchPolicy, run_batched
+from baselines.learning.residual import (ResidualCore, ResidualSpec, make_residual_core, residual_of,
                                 zero_action_head)
 from uuv_env import make_config
 
@@ -94,8 +94,8 @@ def test_bad_residual_input_is_refused_naming_the_field():
 def test_zero_action_head_gives_zero_mean_actions():
     """Catches a residual agent that does not start as its baseline (a random mean action)."""
     pytest.importorskip("stable_baselines3")
-    from baselines.algorithms import DEFAULTS, make_model
-    from baselines.residual import ResidualVecEnv
+    from baselines.learning.algorithms import DEFAULTS, make_model
+    from baselines.learning.residual import ResidualVecEnv
 
     cfg = make_config("keep-v1", **BASE, **DECISION)
     venv = ResidualVecEnv(cfg, 1, ResidualSpec())
@@ -112,7 +112,7 @@ def test_zero_action_head_gives_zero_mean_actions():
 def test_obstacle_default_recipe_is_the_residual_and_variants_resolve():
     """Catches the residual recipe not being the obstacle-v1 default, a long-delay variant
     without the delay, and unknown variants accepted."""
-    from baselines.recipes import LONG_DELAY, recipe_for
+    from baselines.learning.recipes import LONG_DELAY, recipe_for
 
     rec = recipe_for("obstacle-v1")
     assert rec.residual == {"base": "consensus", "scale": 0.08} and rec.overrides["accel_max"] == 1.0
@@ -130,8 +130,8 @@ def test_residual_training_run_records_and_reuses_the_residual(tmp_path):
     """Catches a residual run whose folder forgets the residual (its evaluation would drop the
     baseline underneath), a --variant that is not applied, and bad flags accepted."""
     pytest.importorskip("stable_baselines3")
-    from baselines.compare import compare_with_consensus
-    from baselines.train import main
+    from baselines.evaluation.compare import compare_with_consensus
+    from baselines.learning.train import main
 
     out = tmp_path / "run"
     main(["--scenario", "keep-v1", "--variant", "long-delay", "--timesteps", "300", "--out", str(out),
@@ -148,7 +148,7 @@ def test_residual_training_run_records_and_reuses_the_residual(tmp_path):
     assert cmp["learned_label"] == "PPO residual on consensus"
     assert np.isfinite(cmp["learned"]["formation_error_mean"]["mean"])
     from baselines.cli import demo_env_and_policy
-    from baselines.sb3_policy import sb3_label
+    from baselines.learning.sb3_policy import sb3_label
 
     env, _ = demo_env_and_policy(str(out), None, {})
     assert isinstance(env.core, ResidualCore) and env.core.spec == ResidualSpec(scale=0.05)
@@ -161,7 +161,7 @@ def test_residual_training_run_records_and_reuses_the_residual(tmp_path):
 def test_learning_record_copies_the_curve_and_keeps_the_essentials(tmp_path):
     """Catches a record that drops the command or the evaluation, copies the wrong files, or
     accepts a path as the name or a run without curves."""
-    from baselines.learning_record import record
+    from baselines.learning.record import record
 
     run = tmp_path / "run"
     run.mkdir()
@@ -183,7 +183,7 @@ def test_learning_record_copies_the_curve_and_keeps_the_essentials(tmp_path):
 def test_consensus_level_uses_the_run_delay():
     """Catches a learning curve drawn against consensus at the default delay for a run trained
     at a long one (the level must follow the run's communication setting)."""
-    from baselines.curves import consensus_level
+    from baselines.learning.curves import consensus_level
 
     cfg = make_config("keep-v1", max_cycles=100)
     long = cfg.with_overrides(delay="constant", delay_time=0.7446, action_mode="accel", accel_max=1.0)

@@ -1,5 +1,5 @@
 """Run folders that cannot lie: --out refusal, interruption and resumption, evaluation outputs
-(baselines/train.py, baselines/checkpoints.py, baselines/evaluate.py)."""
+(baselines/learning/train.py, baselines/learning/checkpoints.py, baselines/evaluation/evaluate.py)."""
 
 from __future__ import annotations
 
@@ -17,10 +17,10 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("safetensors")
 
-from baselines.checkpoints import StopOnSignal, latest_checkpoint
-from baselines.evaluate import evaluate, main as eval_main
-from baselines.run_files import RunFileError
-from baselines.train import load_trained, main as train_main
+from baselines.learning.checkpoints import StopOnSignal, latest_checkpoint
+from baselines.evaluation.evaluate import evaluate, main as eval_main
+from baselines.learning.run_files import RunFileError
+from baselines.learning.train import load_trained, main as train_main
 
 REPO = Path(__file__).resolve().parents[1]
 SAC_TINY = ["--scenario", "keep-v0", "--algo", "sac", "--learning-starts", "50", "--buffer-size", "5000",
@@ -77,7 +77,7 @@ def test_sigint_mid_run_saves_a_checkpoint_and_resume_reaches_the_same_total(tmp
     uninterrupted run reaches: 9 slots per step), and leave a complete, loadable run."""
     out = tmp_path / "run"
     target = 6000
-    cmd = [sys.executable, "-m", "baselines.train", *SAC_TINY, "--timesteps", str(target),
+    cmd = [sys.executable, "-m", "baselines.learning.train", *SAC_TINY, "--timesteps", str(target),
            "--checkpoint-every", "100000", "--save-replay-buffer", "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": str(REPO)}
     proc = subprocess.Popen(cmd, cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)

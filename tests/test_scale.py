@@ -1,5 +1,5 @@
 """Large teams: keep-large-v1 at N = 50 and 100, the scripted baseline on k-nearest-neighbour
-observations, formation shapes for any N, and the torch thread setting (baselines/threads.py)."""
+observations, formation shapes for any N, and the torch thread setting (baselines/learning/threads.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import warnings
 import numpy as np
 import pytest
 
-from baselines.avoidance import scripted_policy
-from baselines.policies import run_batched
-from baselines.threads import set_torch_threads, threads_from_command_line
+from baselines.scripted.registry import scripted_policy
+from baselines.scripted.base import run_batched
+from baselines.learning.threads import set_torch_threads, threads_from_command_line
 from uuv_env.config import MAX_VEHICLES
 from uuv_env.core import Core
 from uuv_env.env import make_config
@@ -130,7 +130,7 @@ def test_torch_threads_are_set_and_bad_counts_rejected():
 
 def test_evaluate_parser_defaults_to_one_thread():
     """Catches evaluation running on torch's default thread pool."""
-    from baselines.evaluate import build_parser
+    from baselines.evaluation.evaluate import build_parser
 
     assert build_parser().parse_args([]).threads == 1
     assert build_parser().parse_args(["--threads", "3"]).threads == 3

@@ -1,4 +1,4 @@
-"""baselines.train end to end (tiny budgets) and the config round trip load_trained relies on."""
+"""baselines.learning.train end to end (tiny budgets) and the config round trip load_trained relies on."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.train import config_from_dict, config_to_dict, load_trained, main, parse_overrides
+from baselines.learning.train import config_from_dict, config_to_dict, load_trained, main, parse_overrides
 from uuv_env import make_config
 from uuv_env.dynamics import VehicleParams
 

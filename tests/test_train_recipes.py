@@ -1,4 +1,4 @@
-"""Training recipes (baselines/recipes.py), scaled observations in the policy and learning curves."""
+"""Training recipes (baselines/learning/recipes.py), scaled observations in the policy and learning curves."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-from baselines.recipes import RECIPES
-from baselines.train import load_trained, main
+from baselines.learning.recipes import RECIPES
+from baselines.learning.train import load_trained, main
 
 TINY = ["--num-envs", "2", "--n-steps", "16", "--batch-size", "144", "--n-epochs", "1",
         "--net-arch", "16", "--threads", "1", "--no-progress-bar"]
@@ -42,7 +42,7 @@ def test_recipe_training_smoke(tmp_path):
     assert (out / "learning_curve.png").stat().st_size > 1000
     model, config, stats = load_trained(out)
     assert stats is None and config.decision_steps == 5
-    from baselines.sb3_scaling import ScaledObservation
+    from baselines.learning.sb3_scaling import ScaledObservation
 
     assert isinstance(model.policy.features_extractor, ScaledObservation)
     from uuv_env.decision import make_core
@@ -51,8 +51,8 @@ def test_recipe_training_smoke(tmp_path):
     obs = core.reset(seeds=[0]).reshape(config.num_vehicles, -1)
     action, _ = model.predict(obs, deterministic=True)
     assert action.shape == (config.num_vehicles, 2)
-    from baselines.compare import compare_with_consensus
-    from baselines.curves import evaluate_deterministic
+    from baselines.evaluation.compare import compare_with_consensus
+    from baselines.learning.curves import evaluate_deterministic
 
     cmp = compare_with_consensus(out, [5, 6], {"packet_loss": 0.3})
     again = evaluate_deterministic(model, config.with_overrides(packet_loss=0.3), [5, 6])
@@ -89,7 +89,7 @@ def test_scaled_observation_divides_and_clips():
     import torch
     from gymnasium import spaces
 
-    from baselines.sb3_scaling import ScaledObservation
+    from baselines.learning.sb3_scaling import ScaledObservation
 
     ext = ScaledObservation(spaces.Box(-1e3, 1e3, (3,), np.float32), scales=[2.0, 4.0, 0.5], clip=5.0)
     x = ext(torch.tensor([[2.0, -8.0, 100.0]]))

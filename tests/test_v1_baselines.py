@@ -7,8 +7,8 @@ import warnings
 import numpy as np
 import pytest
 
-from baselines.factory import make_policy
-from baselines.policies import run_batched
+from baselines.scripted.registry import make_policy
+from baselines.scripted.base import run_batched
 from uuv_env.env import make_config
 
 SEEDS = list(range(10))

@@ -1,7 +1,7 @@
 """Numpy helpers of the vectorised adapters: scaled observations and states, batched infos.
 
 ``clip(obs / observation_scales(layout), -10, 10)`` is the treatment of the SB3 recipes
-(``baselines/sb3_scaling.py``); the centralised state (``Core.global_state``) is divided by the
+(``baselines/learning/sb3_scaling.py``); the centralised state (``Core.global_state``) is divided by the
 same typical magnitudes (:data:`uuv_env.observations.TYPICAL_SCALES`).
 """
 

@@ -18,7 +18,7 @@ BenchMARL reads from vectorised tasks:
 
 With ``scale_observations`` the observation is divided by
 :func:`uuv_env.observations.observation_scales` and the state by the same typical magnitudes,
-both clipped to +-10: the treatment of the SB3 recipes (``baselines/sb3_scaling.py``).
+both clipped to +-10: the treatment of the SB3 recipes (``baselines/learning/sb3_scaling.py``).
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 """A saved training run against the consensus baseline on fixed seeds, with 95 % CIs.
 
-``python -m baselines.compare RUN [--seeds N] [--first S] [--set KEY=VALUE ...]`` loads a run
-directory written by ``baselines.train``, evaluates it deterministically at its own decision
-period (``baselines.curves.evaluate_deterministic``) and the consensus baseline on the
+``python -m baselines.evaluation.compare RUN [--seeds N] [--first S] [--set KEY=VALUE ...]`` loads a run
+directory written by ``baselines.learning.train``, evaluates it deterministically at its own decision
+period (``baselines.learning.curves.evaluate_deterministic``) and the consensus baseline on the
 scenario's shipped defaults, both on the same seeds and overrides (a delay, a planner, ...),
 and prints the per-policy mean and 95 % CI half-width of each team metric as JSON. A residual
-run (``baselines/residual.py``, its ``config.json`` has ``"residual"``) is evaluated with its
+run (``baselines/learning/residual.py``, its ``config.json`` has ``"residual"``) is evaluated with its
 scripted baseline underneath and labelled "PPO residual on consensus" (``learned_label``).
 """
 
@@ -17,21 +17,21 @@ from typing import Any
 
 import numpy as np
 
-from .curves import evaluate_deterministic
+from baselines.learning.curves import evaluate_deterministic
 
 __all__ = ["compare_with_consensus", "summarise", "main"]
 
 
 def compare_with_consensus(run: str | Path, seeds: Sequence[int],
                            overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """A saved run (``baselines.train`` directory) against the consensus baseline on ``seeds``:
+    """A saved run (``baselines.learning.train`` directory) against the consensus baseline on ``seeds``:
     the learned policy deterministic at its decision period, consensus on the scenario's
     shipped defaults; both with the same ``max_cycles`` and ``overrides`` (e.g. a delay).
     Returns per-policy mean and 95 % CI half-width (1.96 s / sqrt(n)) of each metric."""
-    from baselines.factory import make_policy
-    from baselines.policies import run_batched
-    from baselines.residual import LABEL, residual_of
-    from baselines.train import _resolve_path, load_trained
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.base import run_batched
+    from baselines.learning.residual import LABEL, residual_of
+    from baselines.learning.train import _resolve_path, load_trained
     from uuv_env import make_config
 
     model, config, stats = load_trained(run)
@@ -59,14 +59,14 @@ def summarise(values: Any) -> dict[str, float]:
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
-    """``python -m baselines.compare RUN [--seeds N] [--first S] [--set KEY=VALUE]``: a saved
+    """``python -m baselines.evaluation.compare RUN [--seeds N] [--first S] [--set KEY=VALUE]``: a saved
     run against the consensus baseline on N seeds (default 20 seeds from 10000)."""
     import argparse
     import json
 
-    from baselines.train import parse_overrides
+    from baselines.learning.train import parse_overrides
 
-    p = argparse.ArgumentParser(prog="python -m baselines.compare", description=main.__doc__)
+    p = argparse.ArgumentParser(prog="python -m baselines.evaluation.compare", description=main.__doc__)
     p.add_argument("run")
     p.add_argument("--seeds", type=int, default=20)
     p.add_argument("--first", type=int, default=10000)

@@ -28,7 +28,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from .policies import WorldObservation
+from baselines.scripted.base import WorldObservation
 
 __all__ = ["fill_relative", "relative_errors"]
 

@@ -1,6 +1,6 @@
 """Thrust and rudder for the finned vehicle from a desired hand-point acceleration.
 
-The consensus law (``baselines/consensus.py``) outputs the acceleration its hand point should
+The consensus law (``baselines/scripted/consensus.py``) outputs the acceleration its hand point should
 have. The default hull turns that into thrust and yaw torque by exact feedback linearisation;
 the finned REMUS 100 (``uuv_env/finned.py``) has no yaw torque input, only a rudder whose moment
 scales with the square of the speed, and is course-stable, so a speed and course autopilot is

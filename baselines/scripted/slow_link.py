@@ -1,12 +1,12 @@
 """The scripted baseline on a link far slower than any consensus delay margin.
 
 Under TDMA on the low-rate modem (``obstacle-real-v1``: a 34.2 s frame) a neighbour's message is
-up to a frame old when used. The consensus law of ``baselines/consensus.py`` is stable only for
+up to a frame old when used. The consensus law of ``baselines/scripted/consensus.py`` is stable only for
 delays below its margin ``tau*`` (about 1 s for the tuned gains), so coupling followers to
 each other through such messages cannot work. What still works is what the messages carry
 exactly whatever their age, in straight motion: a pinned leader's slot error at its send time,
 plus the relative position measured by acoustic ranging and the formation design, gives a
-follower its own slot error now (``baselines/information.py``: first order in the age, exact
+follower its own slot error now (``baselines/scripted/information.py``: first order in the age, exact
 while slots move at constant velocity). :class:`SlowLinkConsensus` therefore
 
 - drops the follower-follower coupling (``coupling = 0``): **leaders-only pinning**: every
@@ -33,21 +33,21 @@ while slots move at constant velocity). :class:`SlowLinkConsensus` therefore
   contacts, 5-7 in 20 episodes, than ignoring old ones).
 
 Delay against margin: the tuned gains' consensus margin is 0.34 s (leaders pinned), the TDMA
-frame 34.2 s, and the env's effective delay (``baselines.consensus.effective_delay``: the age
+frame 34.2 s, and the env's effective delay (``baselines.scripted.consensus.effective_delay``: the age
 at delivery, 4.8 s, plus half a period) 4.85 s, so no gain makes the coupled law stable. The
 pinning law has no delayed term in its loop: the own state is current, and the estimate of the
 own error from a leader's message is exact in straight motion whatever the age.
 
-Measured on obstacle-real-v1 (``python -m baselines.evaluate_link``; ``tests/test_realism_baseline.py``
-runs seeds 0-5): seeds 0-19 and 10000-10019 40/40 formed, no contact, the final re-formation in
-46 s on average; on seeds 20-59 40/40 formed and 2 contacts (the leader and the vehicle next to
-it in the file, passing each other before the gap while one of them still waits for a leader
-message sent after the column event). With the round 2.5 m saturation (and the leader's plan of
-``uuv_env/events.py`` placing unheard vehicles at their slots) 2 contacts on seeds 0-19 and
-10000-10019, 5 on seeds 20-59; before the unheard vehicles were placed at their slots 4 on seeds
-0-19 and 10000-10019 (a pair crossing while the single file forms, a vehicle passing the leader
-in the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture read
-in today's formation frame: ``uuv_env/events.py``) 0 of 3 formed with 15 contacts.
+Measured on obstacle-real-v1 (``python -m baselines.experiments.evaluate_link``;
+``tests/test_realism_baseline.py`` runs seeds 0-5): seeds 0-19 and 10000-10019 40/40 formed, no
+contact, the final re-formation in 46 s on average; on seeds 20-59 40/40 formed and 2 contacts (the
+leader and the vehicle next to it in the file, passing each other before the gap while one of them
+still waits for a leader message sent after the column event). With the round 2.5 m saturation (and
+the leader's plan of ``uuv_env/events.py`` placing unheard vehicles at their slots) 2 contacts on
+seeds 0-19 and 10000-10019, 5 on seeds 20-59; before the unheard vehicles were placed at their slots
+4 on seeds 0-19 and 10000-10019 (a pair crossing while the single file forms, a vehicle passing the
+leader in the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture
+read in today's formation frame: ``uuv_env/events.py``) 0 of 3 formed with 15 contacts.
 """
 
 from __future__ import annotations
@@ -56,9 +56,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from .consensus import ConsensusPolicy
-from .information import fill_relative
-from .policies import decode_world
+from baselines.scripted.consensus import ConsensusPolicy
+from baselines.scripted.information import fill_relative
+from baselines.scripted.base import decode_world
 
 __all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
 
@@ -94,7 +94,7 @@ def schedule_interval(config) -> float:
 
 class SlowLinkConsensus(ConsensusPolicy):
     """Leaders-only pinning with dead reckoning (module docstring); arguments as
-    :class:`baselines.consensus.ConsensusPolicy` (``coupling`` is forced to 0), plus:
+    :class:`baselines.scripted.consensus.ConsensusPolicy` (``coupling`` is forced to 0), plus:
 
     Args:
         separation_age: messages older than this (s) do not feed the separation field; None

@@ -117,7 +117,7 @@ def verify_manifest(folder: Path, required: Iterable[str] = ()) -> dict[str, Any
     path = folder / MANIFEST
     if not path.is_file():
         raise RunFileError(f"{path} is missing: the run did not finish (or was not written by "
-                           "baselines.train); load one of its checkpoints/step_* folders instead")
+                           "baselines.learning.train); load one of its checkpoints/step_* folders instead")
     try:
         manifest = json.loads(path.read_text())
         files = manifest["files"]

@@ -1,6 +1,6 @@
 """Trained Stable-Baselines3 models as scripted-style policies, for evaluation.
 
-``load_model(path)`` loads a model folder written by ``baselines.train`` (a run or one of its
+``load_model(path)`` loads a model folder written by ``baselines.learning.train`` (a run or one of its
 ``checkpoints/step_K``, via ``load_trained``) or, only with ``trust=True`` (they are pickles),
 a legacy run folder or any SB3 ``.zip``; ``SB3Policy``
 applies the saved observation normalisation and ``model.predict(deterministic=True)`` to the
@@ -10,7 +10,6 @@ applies the saved observation normalisation and ``model.predict(deterministic=Tr
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -18,9 +17,9 @@ import numpy as np
 
 from uuv_env.config import EnvConfig
 
-from .policies import BatchPolicy
+from baselines.scripted.base import BatchPolicy
 
-__all__ = ["SB3Policy", "find_models", "learning_budget", "load_model", "sb3_label", "error_row"]
+__all__ = ["SB3Policy", "find_models", "learning_budget", "load_model", "sb3_label"]
 
 
 class SB3Policy(BatchPolicy):
@@ -49,8 +48,8 @@ def _legacy_zip(path: Path, trust: bool) -> tuple[Any, EnvConfig | None, Any]:
     """Any SB3 ``.zip`` (trusted only): its config from ``config.json`` beside it or two levels
     up (a ``checkpoints/model_K_steps.zip`` of a legacy run), else None (the caller's config);
     normalisation from ``vecnormalize.pkl`` / ``model_vecnormalize_K_steps.pkl`` beside it."""
-    from .model_io import load_legacy, untrusted
-    from .run_config import config_from_dict
+    from baselines.learning.model_io import load_legacy, untrusted
+    from baselines.learning.run_config import config_from_dict
 
     if not trust:
         raise untrusted(path)
@@ -66,7 +65,7 @@ def _legacy_zip(path: Path, trust: bool) -> tuple[Any, EnvConfig | None, Any]:
 
 
 def load_model(path: Path, trust: bool = False) -> tuple[Any, EnvConfig | None, Any]:
-    """``(model, config, vecnormalize)`` of a model folder (a run of ``baselines.train`` or one
+    """``(model, config, vecnormalize)`` of a model folder (a run of ``baselines.learning.train`` or one
     of its ``checkpoints/step_K``; see ``load_trained``) or, with ``trust``, of a legacy run
     folder or any SB3 ``.zip`` (config None if no ``config.json`` goes with it)."""
     key = (Path(path), bool(trust))
@@ -74,7 +73,7 @@ def load_model(path: Path, trust: bool = False) -> tuple[Any, EnvConfig | None, 
         if Path(path).suffix == ".zip":
             _MODEL_CACHE[key] = _legacy_zip(Path(path), trust)
         else:
-            from .train import load_trained
+            from baselines.learning.train import load_trained
 
             _MODEL_CACHE[key] = load_trained(path, trust=trust)
     return _MODEL_CACHE[key]
@@ -114,7 +113,7 @@ def sb3_label(path: Path) -> tuple[str, str | None]:
     own = path if path.is_dir() else path.parent
     saved = _read_json(own / "config.json") or _read_json(run / "config.json")
     algo = _read_json(own / "model.json").get("algo") or _read_json(run / "train_info.json").get("algo", "sb3")
-    if isinstance(saved.get("residual"), dict):  # baselines/residual.py
+    if isinstance(saved.get("residual"), dict):  # baselines/learning/residual.py
         algo += f" residual on {saved['residual'].get('base', '?')}"
     try:
         shown = run.resolve().relative_to(Path.cwd()).as_posix()
@@ -141,18 +140,3 @@ def learning_budget(path: Path) -> str:
     threads = info.get("torch_threads")
     text = f"{info.get('algo', 'sb3')} {steps / 1e6:.2f} M steps, {wall / 60:.1f} min"
     return text + (f", {threads} thread{'s' if threads != 1 else ''}" if threads else "")
-
-
-def error_row(scenario: str, comm: str, max_delay_s: float, loss: float, policy: str,
-              error: BaseException) -> dict[str, Any]:
-    """An evaluation table row for a policy that failed: identifiers, NaN metrics (n = 0) and
-    ``error`` (the exception's type and message)."""
-    from .eval_plots import METRICS
-
-    row: dict[str, Any] = dict(scenario=scenario, comm=comm, policy=policy,
-                               max_delay_s=round(max_delay_s, 4), realised_delay_s=math.nan,
-                               packet_loss=loss, episodes=0, terminated=0, learning_budget="")
-    for key in METRICS:
-        row.update({f"{key}_mean": math.nan, f"{key}_ci95": math.nan, f"{key}_n": 0})
-    row["error"] = f"{type(error).__name__}: {error}"
-    return row

@@ -1,12 +1,12 @@
 """Training recipes per scenario, and the observation scaling used inside the policy.
 
-``python -m baselines.train --scenario S [--algo A]`` (``uuv-env train --scenario S``) starts
+``python -m baselines.learning.train --scenario S [--algo A]`` (``uuv-env train --scenario S``) starts
 from :func:`recipe_for` ``(S, A)`` when it exists (without ``--algo``: the scenario's first
 recipe, PPO): algorithm, EnvConfig overrides (action mode and limit,
 decision period, shaping), hyper-parameters (network, ``log_std_init``, rollout sizes),
 budget (timesteps and a wall-time limit) and the observation treatment. Every entry states the
 measured run it comes from (``baselines/TRAINING_NOTES.md``); scenarios without a recipe keep
-the generic defaults of ``baselines.train``.
+the generic defaults of ``baselines.learning.train``.
 
 Why these overrides (``baselines/TRAINING_NOTES.md`` has the measurements):
 
@@ -24,7 +24,7 @@ Why these overrides (``baselines/TRAINING_NOTES.md`` has the measurements):
 - ``log_std_init=-1.5``: SB3's default exploration noise (std 1 on a +-1 box) turns even the
   consensus controller's actions into noise that wrecks the formation.
 
-Residual recipes (``Recipe.residual``, ``baselines/residual.py``: "PPO residual on consensus"):
+Residual recipes (``Recipe.residual``, ``baselines/learning/residual.py``: "PPO residual on consensus"):
 the learned action is a correction of at most ``scale`` m/s^2 added to the scripted baseline's
 hand-point acceleration, which is recomputed from the observation every control period; the
 env's ``accel_max`` is 1 m/s^2 so that the baseline keeps its full authority (with a zero
@@ -59,15 +59,15 @@ class Recipe:
     Attributes:
         algo: ``"ppo"`` or ``"sac"``.
         overrides: EnvConfig fields for training (and for evaluating the trained model).
-        hyperparams: SB3 hyper-parameters (``baselines.train.DEFAULTS`` keys).
+        hyperparams: SB3 hyper-parameters (``baselines.learning.train.DEFAULTS`` keys).
         timesteps: SB3 timesteps (decisions x slots).
         time_limit: wall-time limit in seconds (None: none).
         num_envs: environments (x N vehicles = SB3 slots).
         normalize: wrap in ``VecNormalize`` (False: the policy divides by
             ``uuv_env.observations.observation_scales`` itself,
-            ``baselines.sb3_scaling.ScaledObservation``).
+            ``baselines.learning.sb3_scaling.ScaledObservation``).
         measured: where the recipe comes from (the run recorded in the training notes).
-        residual: ``baselines.residual.ResidualSpec.to_dict()`` of a residual recipe (the
+        residual: ``baselines.learning.residual.ResidualSpec.to_dict()`` of a residual recipe (the
             learned action is added to that scripted baseline's), or None.
     """
 
@@ -102,7 +102,7 @@ _RESIDUAL: dict[str, Any] = dict(base="consensus", scale=0.08)
 _RESIDUAL_ENV: dict[str, Any] = dict(LEARNABLE_INTERFACE, accel_max=1.0)
 
 #: The long-delay setting: a constant 0.7446 s delay, 1.5 x the effective consensus delay margin
-#: of keep-v1 (``baselines.evaluate.consensus_margin``, 0.496 s).
+#: of keep-v1 (``baselines.evaluation.evaluate.consensus_margin``, 0.496 s).
 LONG_DELAY: dict[str, Any] = dict(delay="constant", delay_time=0.7446)
 
 
@@ -136,7 +136,7 @@ VARIANTS: dict[str, dict[str, Recipe]] = {
 
 def recipe_for(scenario: str, algo: str | None = None, variant: str | None = None) -> Recipe | None:
     """The recipe of ``scenario`` for ``algo`` (None: the scenario's default algorithm), or
-    None when there is none (generic ``baselines.train`` defaults). ``variant``: the named
+    None when there is none (generic ``baselines.learning.train`` defaults). ``variant``: the named
     variant of :data:`VARIANTS` instead (its algorithm must agree with ``algo``).
 
     Raises:
@@ -158,7 +158,7 @@ def recipe_for(scenario: str, algo: str | None = None, variant: str | None = Non
 
 @dataclass
 class Settings:
-    """What ``baselines.train`` runs after the recipe and the command line are merged."""
+    """What ``baselines.learning.train`` runs after the recipe and the command line are merged."""
 
     recipe: Recipe | None
     algo: str
@@ -168,25 +168,25 @@ class Settings:
     timesteps: int
     num_envs: int
     time_limit: float | None
-    residual: Any = None  # baselines.residual.ResidualSpec or None
+    residual: Any = None  # baselines.learning.residual.ResidualSpec or None
 
 
 def add_recipe_arguments(p) -> None:
-    """The command-line options of ``baselines.train`` that concern recipes and curves."""
+    """The command-line options of ``baselines.learning.train`` that concern recipes and curves."""
     p.add_argument("--no-recipe", action="store_true",
-                   help="ignore the scenario's measured recipe (baselines.recipes.RECIPES) and use "
+                   help="ignore the scenario's measured recipe (baselines.learning.recipes.RECIPES) and use "
                         "the generic defaults (ppo, 1 M timesteps, 8 envs, VecNormalize)")
     p.add_argument("--observations", choices=("vecnormalize", "scales", "raw"), default=None,
                    help="vecnormalize: VecNormalize statistics; scales: the policy divides by "
                         "uuv_env.observations.observation_scales (no statistics); raw: neither. "
                         "Default: the recipe's, else vecnormalize (raw with --no-normalize)")
     p.add_argument("--variant", default=None, metavar="NAME",
-                   help="a named recipe variant of the scenario (baselines.recipes.VARIANTS): "
+                   help="a named recipe variant of the scenario (baselines.learning.recipes.VARIANTS): "
                         "keep-v1 long-delay (PPO residual on consensus at a constant 0.7446 s "
                         "delay), obstacle-v1 plain (PPO without the residual)")
     p.add_argument("--residual", default=None, metavar="BASE",
                    help="learn a residual on the scripted baseline BASE (e.g. consensus; "
-                        "baselines/residual.py), or 'none'. Default: the recipe's")
+                        "baselines/learning/residual.py), or 'none'. Default: the recipe's")
     p.add_argument("--residual-scale", type=float, default=None, metavar="M_S2",
                    help="acceleration (m/s^2) of a residual action of magnitude 1 (default: the "
                         "recipe's, else 0.08)")
@@ -197,7 +197,7 @@ def add_recipe_arguments(p) -> None:
 def resolve_settings(args, set_overrides: dict[str, Any]) -> Settings:
     """Merge the recipe of ``args.scenario`` / ``args.algo`` (none with ``--no-recipe`` or
     ``--resume``) with the explicit options: flags and ``--set`` win over the recipe."""
-    from .residual import ResidualSpec
+    from baselines.learning.residual import ResidualSpec
 
     variant = getattr(args, "variant", None)
     if variant is not None and (args.no_recipe or args.resume):
@@ -250,7 +250,7 @@ def scaled_extractor_kwargs(config) -> dict[str, Any]:
     ``observation_scales`` of ``config``'s layout (JSON-safe: the scales are a list)."""
     from uuv_env.observations import ObservationLayout, observation_scales
 
-    from .sb3_scaling import ScaledObservation
+    from baselines.learning.sb3_scaling import ScaledObservation
 
     scales = observation_scales(ObservationLayout.for_config(config))
     return dict(features_extractor_class=ScaledObservation,

@@ -1,6 +1,6 @@
 """The learning algorithms: default hyper-parameters and model construction (SB3 PPO / SAC).
 
-Kept apart from ``baselines.train`` so that loading a saved model (``baselines.model_io``) can
+Kept apart from ``baselines.learning.train`` so that loading a saved model (``baselines.learning.model_io``) can
 rebuild it without importing the training loop.
 """
 
@@ -30,7 +30,7 @@ def make_model(algo: str, venv, seed: int, hp: dict[str, Any], tensorboard: str 
     """An SB3 ``algo`` model on ``venv`` with hyper-parameters ``hp`` (``DEFAULTS`` keys).
 
     ``hp["obs_scale"]`` (True) makes the policy divide observations by
-    ``uuv_env.observations.observation_scales`` (``baselines.recipes.ScaledObservation``); that
+    ``uuv_env.observations.observation_scales`` (``baselines.learning.recipes.ScaledObservation``); that
     needs the :class:`uuv_env.config.EnvConfig` (its observation layout) as ``config``.
     """
     from stable_baselines3 import PPO, SAC
@@ -40,7 +40,7 @@ def make_model(algo: str, venv, seed: int, hp: dict[str, Any], tensorboard: str 
     if hp.pop("obs_scale", False):
         if config is None:
             raise ValueError("obs_scale=True needs the EnvConfig (its observation layout)")
-        from .recipes import scaled_extractor_kwargs
+        from baselines.learning.recipes import scaled_extractor_kwargs
 
         policy_kwargs.update(scaled_extractor_kwargs(config))
     cls = {"ppo": PPO, "sac": SAC}[algo]

@@ -1,16 +1,16 @@
 """The scripted baseline and the shipped learned agents against the link layer's schedule.
 
-``python -m baselines.evaluate_link [--seeds 20] [--first 10000] [--out benchmarks/results]``
+``python -m baselines.experiments.evaluate_link [--seeds 20] [--first 10000] [--out benchmarks/results]``
 (about 6 minutes on a shared two-core machine; ``--replot`` redraws from the JSON) writes
 ``eval_link.json``, ``eval_link.md`` and ``eval_link.png``: formation error (mean over
 the episode and final), episodes formed, time to re-form and contacts, as means with 95 %
 confidence half-widths (``1.96 s / sqrt(n)``) over the seeds, for
 
 - keep-v1 and reform-v1 (default hull, the v1 information structure): the scripted baseline
-  (``baselines.factory.make_policy("consensus", cfg)``, which switches to
-  ``baselines.slow_link.SlowLinkConsensus`` beyond the gains' delay margin) and the shipped PPO
+  (``baselines.scripted.registry.make_policy("consensus", cfg)``, which switches to
+  ``baselines.scripted.slow_link.SlowLinkConsensus`` beyond the gains' delay margin) and the shipped PPO
   model of ``models/<scenario>`` (deterministic, at its own decision period and action mode,
-  ``baselines.curves.evaluate_deterministic``), on one grid of link settings:
+  ``baselines.learning.curves.evaluate_deterministic``), on one grid of link settings:
 
   1. the ideal broadcast (every control period) and a broadcast every ``message_period``;
   2. TDMA frames from the payload: the PSK modem with 256 bits and the FSK modem with 64, 128
@@ -27,10 +27,10 @@ confidence half-widths (``1.96 s / sqrt(n)``) over the seeds, for
   on the default hull, so their observation layout and actions do not carry over);
 
 - the cost of one step under each link relative to the broadcast step, measured in the same
-  run (``baselines.link_measure.step_cost_rows``).
+  run (``baselines.experiments.link_measure.step_cost_rows``).
 
 Every case's x value is the interval between two messages of one sender
-(``baselines.slow_link.schedule_interval``).
+(``baselines.scripted.slow_link.schedule_interval``).
 """
 
 from __future__ import annotations
@@ -46,11 +46,11 @@ from typing import Any
 
 from uuv_env import make_config
 
-from .compare import summarise
-from .factory import make_policy
-from .link_measure import step_cost_rows
-from .policies import run_batched
-from .slow_link import schedule_interval
+from baselines.evaluation.compare import summarise
+from baselines.scripted.registry import make_policy
+from baselines.experiments.link_measure import step_cost_rows
+from baselines.scripted.base import run_batched
+from baselines.scripted.slow_link import schedule_interval
 
 __all__ = ["GRID", "REAL_GRID", "METRICS", "summarise", "run_case", "evaluate", "write_outputs", "replot",
            "main"]
@@ -76,7 +76,7 @@ REAL_GRID: tuple[tuple[str, dict], ...] = (
     ("obstacle-real-v1 (fsk 256 bit)", {}),
 )
 #: The shipped models (``models/<scenario>``), found from the package, not the working directory.
-MODELS = Path(__file__).resolve().parents[1] / "models"
+MODELS = Path(__file__).resolve().parents[2] / "models"
 #: Team metrics reported per case.
 METRICS = ("formation_error_mean", "formation_error", "formed", "reform_time", "collisions")
 
@@ -96,8 +96,8 @@ def run_case(scenario: str, overrides: dict, seeds: list[int], policy: str,
         folder = models / scenario
         if not (folder / "model.json").exists():
             return None
-        from .curves import evaluate_deterministic
-        from .train import load_trained
+        from baselines.learning.curves import evaluate_deterministic
+        from baselines.learning.train import load_trained
 
         model, cfg, stats = load_trained(folder)
         cfg = cfg.with_overrides(**overrides, **extra)
@@ -220,7 +220,8 @@ def replot(out: Path, stem: str = "eval_link") -> Path:
 
 
 def main(argv: list[str] | None = None) -> tuple[Path, Path, Path]:
-    ap = argparse.ArgumentParser(prog="python -m baselines.evaluate_link", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m baselines.experiments.evaluate_link",
+                                 description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--first", type=int, default=10000)
     ap.add_argument("--out", type=Path, default=Path("benchmarks/results"))

@@ -1,8 +1,8 @@
 """Figures of the link layer: the scripted baseline against the link, and the cost of a step.
 
-``python -m baselines.link_measure [--seeds 3] [--batch 64]`` prints two tables:
+``python -m baselines.experiments.link_measure [--seeds 3] [--batch 64]`` prints two tables:
 
-1. the scripted baseline (``baselines.factory.make_policy("consensus", cfg)``) on obstacle-v1
+1. the scripted baseline (``baselines.scripted.registry.make_policy("consensus", cfg)``) on obstacle-v1
    (default hull, charted obstacles) under today's broadcast, a slower broadcast
    (``message_period``), TDMA on the PSK and the FSK modem (frame lengths from
    ``uuv_env.link.slot_length``), TDMA with a 1 s guard (ranges to 1.5 km), and on
@@ -26,9 +26,9 @@ from uuv_env.config import EnvConfig
 from uuv_env.core import Core
 from uuv_env.scenarios import get_scenario
 
-from .consensus import ConsensusPolicy, delay_margin
-from .factory import make_policy
-from .slow_link import SlowLinkConsensus, schedule_interval
+from baselines.scripted.consensus import ConsensusPolicy, delay_margin
+from baselines.scripted.registry import make_policy
+from baselines.scripted.slow_link import SlowLinkConsensus, schedule_interval
 
 __all__ = ["LINKS", "baseline_rows", "step_cost_rows", "main"]
 

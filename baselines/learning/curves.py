@@ -1,6 +1,6 @@
 """Learning curves of a training run: CSV and PNG, with the consensus baseline level drawn.
 
-``baselines.train`` records, after every rollout with finished episodes, the timesteps, the wall
+``baselines.learning.train`` records, after every rollout with finished episodes, the timesteps, the wall
 time since training started and the mean episode-end metrics of the episodes finished in it
 (``formation_error_mean`` is the episode-mean RMS formation error, m, of the *training*
 episodes, i.e. with exploration noise). :func:`write_curves` writes them as
@@ -38,8 +38,8 @@ def consensus_level(config: EnvConfig, seeds: Sequence[int] = tuple(range(8))) -
     the communication setting :data:`COMM_KEYS` as in ``config``), over ``seeds``."""
     import warnings
 
-    from baselines.factory import make_policy
-    from baselines.policies import run_batched
+    from baselines.scripted.registry import make_policy
+    from baselines.scripted.base import run_batched
     from uuv_env import make_config
 
     comm = {k: getattr(config, k) for k in COMM_KEYS}
@@ -54,13 +54,13 @@ def evaluate_deterministic(model: Any, config: EnvConfig, seeds: Sequence[int],
                            vecnormalize: Any = None, residual: Any = None) -> dict[str, Any]:
     """Run ``model.predict(deterministic=True)`` on ``config`` (with its decision period), one
     episode per seed, batched; returns the per-seed and mean team metrics. ``residual`` (a
-    :class:`baselines.residual.ResidualSpec`): the actions are residuals on its baseline."""
+    :class:`baselines.learning.residual.ResidualSpec`): the actions are residuals on its baseline."""
     from uuv_env.decision import make_core
 
     if residual is None:
         core = make_core(config, len(seeds))
     else:
-        from .residual import make_residual_core
+        from baselines.learning.residual import make_residual_core
 
         core = make_residual_core(config, len(seeds), residual)
     obs = core.reset(list(seeds))

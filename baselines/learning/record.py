@@ -1,7 +1,7 @@
 """Copy a training run's learning curve and the essentials of its record into
 ``benchmarks/results/learning/NAME.csv`` / ``.png`` / ``.json``.
 
-``python -m baselines.learning_record RUN NAME [--into DIR]``: ``learning_curve.csv`` and
+``python -m baselines.learning.record RUN NAME [--into DIR]``: ``learning_curve.csv`` and
 ``learning_curve.png`` of the run folder are copied as ``NAME.csv`` / ``NAME.png``, and
 ``NAME.json`` holds the entries of ``train_info.json`` listed in :data:`KEYS` (command, seed,
 timesteps, wall time, hyper-parameters, overrides, residual, versions, evaluation) that the run
@@ -24,7 +24,7 @@ KEYS = ("command", "scenario", "algo", "policy_label", "residual", "seed", "time
         "started_utc", "consensus_formation_error_mean", "evaluation", "ratio_to_consensus",
         "versions")
 
-OUT = Path(__file__).resolve().parents[1] / "benchmarks" / "results" / "learning"
+OUT = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "learning"
 
 
 def record(run: str | Path, name: str, into: str | Path = OUT) -> dict[str, Any]:
@@ -40,7 +40,8 @@ def record(run: str | Path, name: str, into: str | Path = OUT) -> dict[str, Any]
     needed = [run / "train_info.json", run / "learning_curve.csv", run / "learning_curve.png"]
     for path in needed:
         if not path.is_file():
-            raise FileNotFoundError(f"{path} is missing: not a finished baselines.train run with curves")
+            raise FileNotFoundError(f"{path} is missing: not a finished baselines.learning.train run "
+                                    "with curves")
     info = json.loads(needed[0].read_text())
     kept = {k: info[k] for k in KEYS if k in info}
     into.mkdir(parents=True, exist_ok=True)
@@ -52,7 +53,7 @@ def record(run: str | Path, name: str, into: str | Path = OUT) -> dict[str, Any]
 
 def main(argv: list[str] | None = None) -> None:
     """Command line: ``RUN NAME [--into DIR]``."""
-    p = argparse.ArgumentParser(prog="python -m baselines.learning_record", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m baselines.learning.record", description=__doc__.split("\n")[0])
     p.add_argument("run")
     p.add_argument("name")
     p.add_argument("--into", default=str(OUT))

@@ -2,14 +2,14 @@
 
 Run (10 seeds per cell; JSON, markdown and a plot in ``benchmarks/results/``)::
 
-    python -m baselines.evaluate_information --seeds 10
+    python -m baselines.experiments.evaluate_information --seeds 10
 
 For every scenario (keep, reform, obstacle; v0 and v1), every effective delay factor
 ``0, 0.5, 1, 1.5`` of the baseline's delay margin tau* (eq. 5-6 on the scenario's graph and
 pinning with the gains :meth:`ConsensusPolicy.tuned` uses there) and every packet-loss rate
 ``0, 0.3``, one batched episode per seed with the scripted baseline (tuned consensus +
-avoidance, ``baselines.factory.make_policy("consensus")``). Delays are constant and chosen by
-:func:`baselines.consensus.constant_delay_for` so that the *effective* delay (rounded up to
+avoidance, ``baselines.scripted.registry.make_policy("consensus")``). Delays are constant and chosen by
+:func:`baselines.scripted.consensus.constant_delay_for` so that the *effective* delay (rounded up to
 control periods plus half a period of zero-order hold, :func:`effective_delay`) is nearest to
 the factor; factor 0 means no delay (effective T/2). Reported per cell: the effective delay and
 its ratio to tau*, episode-mean and final formation error, the fraction formed at the end,
@@ -34,9 +34,9 @@ import numpy as np
 
 from uuv_env.env import make_config
 
-from .consensus import ConsensusPolicy, constant_delay_for, effective_delay
-from .factory import make_policy
-from .policies import run_batched
+from baselines.scripted.consensus import ConsensusPolicy, constant_delay_for, effective_delay
+from baselines.scripted.registry import make_policy
+from baselines.scripted.base import run_batched
 
 SCENARIOS = ("keep-v0", "keep-v1", "reform-v0", "reform-v1", "obstacle-v0", "obstacle-v1")
 FACTORS = (0.0, 0.5, 1.0, 1.5)
@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> None:
               f"{r['formed']:.1f}, collisions {r['collisions']:.1f} ({time.perf_counter() - t0:.0f} s)",
               flush=True)
     args.out.mkdir(parents=True, exist_ok=True)
-    meta = dict(command="python -m baselines.evaluate_information " + " ".join(argv or []),
+    meta = dict(command="python -m baselines.experiments.evaluate_information " + " ".join(argv or []),
                 machine=dict(platform=platform.platform(), processor=platform.processor(),
                              python=platform.python_version()),
                 wall_time=time.perf_counter() - t0)

@@ -4,8 +4,8 @@ The default invocation is the main comparison of learned and scripted policies (
 scenarios; consensus and leaders-only pinning, both with IACO reassignment, against the
 shipped models, 20 seeds, three delay settings)::
 
-    python -m baselines.evaluate            # or: uuv-env evaluate
-    python -m baselines.evaluate --scenarios keep-v0 reform-v0 \\
+    python -m baselines.evaluation.evaluate            # or: uuv-env evaluate
+    python -m baselines.evaluation.evaluate --scenarios keep-v0 reform-v0 \\
         --policies random consensus consensus:iaco models/keep-v0 --seeds 20 \\
         --delays none default 1.5margin --loss 0 --out out/eval
 
@@ -17,9 +17,9 @@ vehicle-vehicle separation field; the same policy as ``make_policy("consensus")`
 from ``baselines.assignment`` ``iaco``, ``iaco-2opt``, ``aco``, ``pso``, ``greedy``; not repeated
 where the scenario never plans); ``consensus-bare[:PLANNER]`` = ``ConsensusPolicy.tuned``
 alone, without any avoidance term; ``pinning[:PLANNER]`` = leaders-only pinning
-(``baselines.avoidance.pinning_policy``: no follower-follower coupling, each vehicle tracks its
+(``baselines.scripted.registry.pinning_policy``: no follower-follower coupling, each vehicle tracks its
 own estimated slot error); ``scripted[:PLANNER]`` is an alias of ``consensus``;
-a path: every ``baselines.train`` model folder under it (``model.json``, ``config.json``, ...;
+a path: every ``baselines.learning.train`` model folder under it (``model.json``, ``config.json``, ...;
 or an SB3 ``.zip``, with ``--trust-pickle``) on the scenario it was trained on (a ``.zip``
 without a ``config.json`` on every scenario of the grid), with its saved config (action
 mode, observation frame, ...), observation normalisation and ``predict(deterministic=True)``
@@ -28,17 +28,17 @@ on the (B*N, D) observations; ``models`` (default): the runs under ``models/<sce
 **Identical episodes.** Every cell of a scenario is one batched ``Core`` (B = number of seeds)
 reset with the same seeds, so all policies start from the same states (they depend on scenario
 and seed only, not on action mode, delay or loss). Seeds start at ``--first-seed`` = 1000,
-never a reset seed of ``baselines.train`` (seed S + b). The cell's episode length, comm and
+never a reset seed of ``baselines.learning.train`` (seed S + b). The cell's episode length, comm and
 planner settings override those saved with an SB3 model.
 
 **Comm settings** (``--delays`` x ``--loss``): ``none``; ``default`` (the scenario's: uniform
 delay up to 0.3 s); ``<x>margin``: the constant delay whose *effective* value (rounded up to
-control periods plus half a period of hold, ``baselines.consensus.effective_delay``) is nearest
+control periods plus half a period of hold, ``baselines.scripted.consensus.effective_delay``) is nearest
 to x times the consensus delay margin tau* (``ConsensusPolicy.tuned(config).margin``: the tuned
 gains on the scenario's adjacency and pinning); a number: constant delay (s). The env rounds
 delays up to control periods.
 
-**Metrics** per episode: ``METRICS``, defined in :mod:`baselines.eval_plots` (formation error,
+**Metrics** per episode: ``METRICS``, defined in :mod:`baselines.evaluation.plots` (formation error,
 reform path length and time, collisions, separation, control effort, planned cost); table:
 mean and t-based 95 % CI per (scenario, comm, policy), CSV and markdown.
 
@@ -51,7 +51,7 @@ exact for all, so planners differ only at the reform events) and writes
 published table is ``benchmarks/results/eval_planners``). Nothing is written outside ``--out``
 unless ``--planner-out`` says so.
 
-**Model files.** SB3 models load from model folders (:mod:`baselines.model_io`: JSON and
+**Model files.** SB3 models load from model folders (:mod:`baselines.learning.model_io`: JSON and
 safetensors, manifest checked; nothing unpickled). Legacy ``model.zip`` / ``*.pkl`` files and
 any other SB3 ``.zip`` are pickles and load only with ``--trust-pickle``. A model that fails
 to load becomes a row whose ``error`` column says why; the other rows complete.
@@ -77,11 +77,11 @@ from uuv_env.extras import require_rl
 from uuv_env.planning import make_planner
 from uuv_env.scenarios import get_scenario
 
-from .consensus import constant_delay_for
-from .eval_plots import METRICS, planner_report, report, table_rows, write_outputs
-from .policies import BatchPolicy, RandomPolicy, run_batched
-from .sb3_policy import SB3Policy, error_row, find_models, learning_budget, load_model, sb3_label
-from .threads import add_threads_argument, threads_from_command_line
+from baselines.scripted.consensus import constant_delay_for
+from baselines.evaluation.plots import METRICS, error_row, planner_report, report, table_rows, write_outputs
+from baselines.scripted.base import BatchPolicy, RandomPolicy, run_batched
+from baselines.learning.sb3_policy import SB3Policy, find_models, learning_budget, load_model, sb3_label
+from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "SB3Policy",
            "consensus_margin", "comm_settings", "resolve_policies", "with_learned_planners", "find_models",
@@ -95,7 +95,7 @@ DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "models")
 DEFAULT_DELAYS = ("none", "default", "1.5margin")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 ALL_PLANNERS = ("exact", "iaco", "iaco-2opt", "aco", "pso", "greedy", "fixed")
 
 
@@ -219,7 +219,8 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
             runs = find_models(Path(s))
             if not runs:
                 raise ValueError(f"policy {s!r}: not random, consensus[:planner], pinning[:planner], "
-                                 "models, an SB3 .zip, or a directory holding baselines.train model folders "
+                                 "models, an SB3 .zip, or a directory holding baselines.learning.train model "
+                                 "folders "
                                  "(model.json + config.json, or legacy model.zip + config.json)")
             out += [_sb3_spec(r) for r in runs]
     for spec in out:
@@ -232,7 +233,7 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
 def consensus_margin(config: EnvConfig) -> float:
     """Delay margin tau* (s) of the tuned consensus gains on ``config``'s graph and pinning (the
     gains ``ConsensusPolicy.tuned`` picks for the config's information structure)."""
-    from .consensus import ConsensusPolicy
+    from baselines.scripted.consensus import ConsensusPolicy
 
     return ConsensusPolicy.tuned(config, warn=False).margin
 
@@ -277,15 +278,15 @@ def build_cell_policy(spec: PolicySpec, scenario: str, comm: CommSetting,
     if spec.kind == "random":
         return RandomPolicy(config.num_vehicles, seed=0), config
     if spec.kind == "consensus":
-        from .avoidance import scripted_policy
+        from baselines.scripted.registry import scripted_policy
 
         return scripted_policy(config, warn=False), config
     if spec.kind == "consensus-bare":
-        from .consensus import ConsensusPolicy
+        from baselines.scripted.consensus import ConsensusPolicy
 
         return ConsensusPolicy.tuned(config, warn=False), config
     if spec.kind == "pinning":
-        from .avoidance import pinning_policy
+        from baselines.scripted.registry import pinning_policy
 
         return pinning_policy(config), config
     model, saved, stats = load_model(spec.path, trust)
@@ -306,7 +307,7 @@ def run_cell(spec: PolicySpec, scenario: str, comm: CommSetting, seeds: Sequence
     policy, config = build_cell_policy(spec, scenario, comm, overrides or {}, trust)
     core = make_core(config, len(seeds))  # a trained model's decision period holds its actions
     if spec.kind == "sb3" and spec.path is not None and spec.path.is_dir():
-        from .residual import make_residual_core, residual_of
+        from baselines.learning.residual import make_residual_core, residual_of
 
         residual = residual_of(spec.path)
         if residual is not None:  # PPO residual on consensus: the baseline runs underneath
@@ -451,7 +452,7 @@ def evaluate(scenarios: Sequence[str] = DEFAULT_SCENARIOS,
 
 # ------------------------------------------------------------------ command line
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m baselines.evaluate",
+    ap = argparse.ArgumentParser(prog="python -m baselines.evaluation.evaluate",
                                  description=__doc__.split("\n")[0])
     ap.add_argument("--scenarios", nargs="+", default=None,
                     help=f"default {' '.join(DEFAULT_SCENARIOS)} (planner mode: reform-v1 obstacle-v1)")
@@ -495,10 +496,10 @@ def _default_models_dir() -> Path:
 
 def main(argv: list[str] | None = None) -> EvalResult:
     """Command-line entry point (``uuv-env evaluate`` forwards here)."""
-    from .train import parse_overrides
+    from baselines.learning.train import parse_overrides
 
     args = build_parser().parse_args(argv)
-    require_rl("baselines.evaluate")
+    require_rl("baselines.evaluation.evaluate")
     threads_from_command_line(args.threads)
     planner_mode = args.planners is not None
     planners = (args.planners or list(ALL_PLANNERS)) if planner_mode else []
@@ -520,7 +521,8 @@ def main(argv: list[str] | None = None) -> EvalResult:
         import shlex
         import sys
 
-        cmd = shlex.join(["python", "-m", "baselines.evaluate", *(sys.argv[1:] if argv is None else argv)])
+        cmd = shlex.join(["python", "-m", "baselines.evaluation.evaluate",
+                          *(sys.argv[1:] if argv is None else argv)])
         stem = args.planner_out or out / "eval_planners"
         res.files += planner_report(res, stem, seeds, cmd, overrides["max_cycles"])
     print(report(res.rows, res.notes, seeds))

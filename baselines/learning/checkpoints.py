@@ -1,7 +1,7 @@
-"""Checkpoints, interruption and resumption for ``baselines.train``.
+"""Checkpoints, interruption and resumption for ``baselines.learning.train``.
 
 A run folder ``OUT`` gets ``run.json`` (the requested total timesteps and the settings) when
-training starts, ``checkpoints/step_<K>/`` model folders (:mod:`baselines.model_io`, each with
+training starts, ``checkpoints/step_<K>/`` model folders (:mod:`baselines.learning.model_io`, each with
 its manifest and a ``progress.json``: timesteps, wall time, why it was written) every
 ``checkpoint_every`` timesteps and when SIGINT or SIGTERM arrives, and the final model files
 plus ``manifest.json`` only when training finishes. A folder without ``manifest.json`` is
@@ -20,8 +20,8 @@ from typing import Any
 
 import numpy as np
 
-from .model_io import is_legacy_folder, is_model_folder
-from .run_files import MANIFEST, RunFileError, verify_manifest
+from baselines.learning.model_io import is_legacy_folder, is_model_folder
+from baselines.learning.run_files import MANIFEST, RunFileError, verify_manifest
 
 __all__ = ["StopOnSignal", "checkpoint_callback", "latest_checkpoint", "ResumePoint",
            "resume_point", "prepare_out", "RUN_ENTRIES"]

@@ -2,15 +2,15 @@
 
 Usage::
 
-    python -m baselines.train --scenario keep-v0 --algo ppo --timesteps 2000000 \\
+    python -m baselines.learning.train --scenario keep-v0 --algo ppo --timesteps 2000000 \\
         --num-envs 8 --seed 0 --out runs/keep_ppo [--tensorboard] [--set delay_time=0.5]
-    python -m baselines.train --resume runs/keep_ppo      # continue a stopped run in place
+    python -m baselines.learning.train --resume runs/keep_ppo      # continue a stopped run in place
 
 Training runs on :class:`uuv_env.vector.UUVVecEnv` (``num_envs`` environments x N vehicles =
 SB3 slots), wrapped in ``VecMonitor`` and, unless ``--no-normalize``, ``VecNormalize``
 (observations; rewards too for PPO). ``PPO(seed=S)`` seeds the env: environment b starts
 from seed ``S + b``. ``--out`` must be new or empty (``--overwrite`` replaces a run there).
-The output directory holds (formats: :mod:`baselines.model_io`; no file is a pickle)::
+The output directory holds (formats: :mod:`baselines.learning.model_io`; no file is a pickle)::
 
     config.json                 scenario, overrides and the full EnvConfig
     run.json                    requested total timesteps and settings (written at the start)
@@ -24,20 +24,20 @@ The output directory holds (formats: :mod:`baselines.model_io`; no file is a pic
     learning_curve.csv / .png   the learning curve (unless --no-curves)
     tb/                         TensorBoard logs (with --tensorboard)
 
-Every file is written under a temporary name and renamed (:mod:`baselines.run_files`).
+Every file is written under a temporary name and renamed (:mod:`baselines.learning.run_files`).
 SIGINT or SIGTERM stops training after the current step, saves a checkpoint and exits with
 status 130 / 143; ``--resume OUT`` continues from the latest complete checkpoint to the same
 total timesteps (a PPO rollout cut short is collected again; the episodes in progress restart).
 :func:`load_trained` rebuilds exactly the trained environment config from ``config.json``.
 
-Scenarios with a measured recipe (``baselines/recipes.py``: keep-v1, reform-v1, obstacle-v1)
+Scenarios with a measured recipe (``baselines/learning/recipes.py``: keep-v1, reform-v1, obstacle-v1)
 start from it unless ``--no-recipe``: algorithm, a 0.5 s decision period, potential-based
 shaping, ``accel_max=0.08``, network, ``log_std_init``, budget, and observations scaled inside
 the policy instead of VecNormalize; explicit flags and ``--set`` override it (obstacle-v1: a PPO
-residual on consensus, ``baselines/residual.py``; ``--variant NAME``: ``recipes.VARIANTS``).
+residual on consensus, ``baselines/learning/residual.py``; ``--variant NAME``: ``recipes.VARIANTS``).
 Every run also writes ``learning_curve.csv`` / ``learning_curve.png`` (formation error against timesteps and
 wall time, with the consensus baseline's level) and evaluates the final model deterministically
-(``baselines/curves.py``; ``--no-curves`` skips both).
+(``baselines/learning/curves.py``; ``--no-curves`` skips both).
 
 Why the defaults are what they are (action mode, ``accel_max=0.08`` for the shipped models,
 SAC rather than PPO, buffer size) and every experiment behind them: ``baselines/TRAINING_NOTES.md``.
@@ -64,23 +64,24 @@ from uuv_env import make_config
 from uuv_env.config import EnvConfig
 from uuv_env.extras import require_rl
 
-from .algorithms import ALGOS, DEFAULTS
-from .algorithms import make_model as _make_model
-from .recipes import add_recipe_arguments, resolve_settings
-from .residual import LABEL as RESIDUAL_LABEL
-from .residual import ResidualSpec, ResidualVecEnv, zero_action_head
-from .checkpoints import (ResumePoint, StopOnSignal, _episode_metrics_callback, _time_limit_callback,
-                          checkpoint_callback, latest_checkpoint, prepare_out, progress, resume_point)
-from .model_io import (is_legacy_folder, is_model_folder, load_legacy, load_model_folder,
-                       save_model_folder, untrusted)
-from .run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
-from .run_files import RunFileError, atomic_write_json, safe_dir, verify_manifest
-from .threads import add_threads_argument, threads_from_command_line
+from baselines.learning.algorithms import ALGOS, DEFAULTS
+from baselines.learning.algorithms import make_model as _make_model
+from baselines.learning.recipes import add_recipe_arguments, resolve_settings
+from baselines.learning.residual import LABEL as RESIDUAL_LABEL
+from baselines.learning.residual import ResidualSpec, ResidualVecEnv, zero_action_head
+from baselines.learning.checkpoints import (ResumePoint, StopOnSignal, _episode_metrics_callback,
+                                            _time_limit_callback, checkpoint_callback, latest_checkpoint,
+                                            prepare_out, progress, resume_point)
+from baselines.learning.model_io import (is_legacy_folder, is_model_folder, load_legacy, load_model_folder,
+                                         save_model_folder, untrusted)
+from baselines.learning.run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
+from baselines.learning.run_files import RunFileError, atomic_write_json, safe_dir, verify_manifest
+from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["train", "load_trained", "config_to_dict", "config_from_dict", "parse_overrides",
            "make_training_env", "TrainingInterrupted", "main"]
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 
 
 
@@ -88,7 +89,7 @@ REPO = Path(__file__).resolve().parents[1]
 def make_training_env(config: EnvConfig, num_envs: int, normalize: bool, norm_reward: bool,
                       gamma: float = 0.99, residual: ResidualSpec | None = None):
     """``VecNormalize(VecMonitor(UUVVecEnv))`` (or without VecNormalize) for ``config``; with
-    ``residual`` the actions are residuals on its scripted baseline (``baselines.residual``)."""
+    ``residual`` the actions are residuals on its scripted baseline (``baselines.learning.residual``)."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     venv = VecMonitor(ResidualVecEnv(config, num_envs, residual))
@@ -193,11 +194,11 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         save_replay_buffer: SAC: also save the replay buffer (final model and checkpoints;
             large: about 1 GB for 1 M transitions of keep-v0) so that a resume can load it.
         overwrite: replace an existing run in ``out``.
-        trust: allow resuming a legacy (pickle-based) SB3 run; see :mod:`baselines.model_io`.
-        curves: write ``learning_curve.csv`` / ``.png`` (``baselines.curves``, with the
+        trust: allow resuming a legacy (pickle-based) SB3 run; see :mod:`baselines.learning.model_io`.
+        curves: write ``learning_curve.csv`` / ``.png`` (``baselines.learning.curves``, with the
             consensus level) and evaluate the final model deterministically on ``eval_seeds``
             (``train_info.json``: ``consensus_formation_error_mean``, ``evaluation``).
-        residual: learn a residual on a scripted baseline (``baselines.residual``; "PPO residual
+        residual: learn a residual on a scripted baseline (``baselines.learning.residual``; "PPO residual
             on consensus"): recorded in ``config.json`` as ``"residual"``, the policy's mean
             action starts at exactly zero. Ignored with ``resume`` (the saved one is used).
 
@@ -261,7 +262,8 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
     timesteps_before = int(model.num_timesteps)
     run_json = json.loads((out / "run.json").read_text()) if in_place else {}
     target = int(run_json["timesteps_target"]) if in_place else timesteps_before + int(timesteps)
-    command = command or shlex.join([Path(sys.executable).name, "-m", "baselines.train", *sys.argv[1:]])
+    command = command or shlex.join([Path(sys.executable).name, "-m", "baselines.learning.train",
+                                      *sys.argv[1:]])
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     if in_place:
         run_json.setdefault("resumes", []).append(
@@ -333,7 +335,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             "episode_metrics_history": metrics.history,
         }
         if curves:
-            from .curves import run_figures
+            from baselines.learning.curves import run_figures
 
             label = algo if residual is None else RESIDUAL_LABEL
             info.update(run_figures(model, config, venv if normalize else None, metrics.history, out,
@@ -401,7 +403,7 @@ def load_trained(path: str | Path, num_envs: int = 1, trust: bool = False):
 
 # ------------------------------------------------------------------ command line
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m baselines.train", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="python -m baselines.learning.train", description=__doc__.split("\n")[0])
     p.add_argument("--scenario", default="keep-v1",
                    help="default keep-v1 (its measured recipe: PPO, 0.5 s decisions, shaping)")
     p.add_argument("--algo", choices=ALGOS, default=None, help="default: the recipe's, else ppo")
@@ -448,7 +450,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> Path:
     """Command-line entry point; returns the output directory."""
     args = build_parser().parse_args(argv)
-    require_rl("baselines.train")
+    require_rl("baselines.learning.train")
     threads_from_command_line(args.threads)
     st = resolve_settings(args, parse_overrides(args.overrides))
     overrides = dict(st.overrides)
@@ -465,7 +467,7 @@ def main(argv: list[str] | None = None) -> Path:
     if args.net_arch:
         hp["net_arch"] = [int(x) for x in args.net_arch.split(",")]
     argv_list = sys.argv[1:] if argv is None else list(argv)
-    command = shlex.join(["python", "-m", "baselines.train", *argv_list])
+    command = shlex.join(["python", "-m", "baselines.learning.train", *argv_list])
     if args.out is None and args.resume is None:
         raise SystemExit("--out is required (unless --resume continues a run in place)")
     if st.recipe is not None:

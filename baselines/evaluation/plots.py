@@ -1,4 +1,4 @@
-"""Output of :mod:`baselines.evaluate`: statistics, tables (CSV, markdown) and plots.
+"""Output of :mod:`baselines.evaluation.evaluate`: statistics, tables (CSV, markdown) and plots.
 
 **Metrics per episode** (``METRICS``): formation error (RMS slot error; episode mean, final);
 reform path length (total over vehicles; world and formation frame) and time to re-form, from
@@ -38,7 +38,8 @@ from matplotlib.figure import Figure
 
 from uuv_env.render import plot_trajectories
 
-__all__ = ["METRICS", "summarize", "table_rows", "to_markdown", "write_csv", "report", "write_outputs",
+__all__ = ["METRICS", "error_row", "summarize", "table_rows", "to_markdown", "write_csv", "report",
+           "write_outputs",
            "planner_report", "write_plots", "has_reform_event", "plot_metrics", "plot_trajectory_grid",
            "plot_error_over_time",
            "plot_metrics_vs_delay"]
@@ -59,6 +60,19 @@ METRICS: dict[str, str] = {
 
 
 # ------------------------------------------------------------------ statistics and tables
+def error_row(scenario: str, comm: str, max_delay_s: float, loss: float, policy: str,
+              error: BaseException) -> dict[str, Any]:
+    """An evaluation table row for a policy that failed: identifiers, NaN metrics (n = 0) and
+    ``error`` (the exception's type and message)."""
+    row: dict[str, Any] = dict(scenario=scenario, comm=comm, policy=policy,
+                               max_delay_s=round(max_delay_s, 4), realised_delay_s=math.nan,
+                               packet_loss=loss, episodes=0, terminated=0, learning_budget="")
+    for key in METRICS:
+        row.update({f"{key}_mean": math.nan, f"{key}_ci95": math.nan, f"{key}_n": 0})
+    row["error"] = f"{type(error).__name__}: {error}"
+    return row
+
+
 def summarize(values: np.ndarray) -> tuple[float, float, int]:
     """Mean, t-based 95 % CI half-width and count of the finite ``values`` (NaN if none)."""
     from scipy import stats
@@ -152,7 +166,7 @@ def planner_report(res: Any, path: Path, seeds: Sequence[int], command: str = ""
     try:
         import sys
 
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+        sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
         from common import machine_info
         info = machine_info()
     except ImportError:

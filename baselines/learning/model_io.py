@@ -1,6 +1,6 @@
 """A model format that cannot run code: safetensors for tensors, JSON for everything else.
 
-A *model folder* (a finished run of ``baselines.train``, or one of its ``checkpoints/step_K``)
+A *model folder* (a finished run of ``baselines.learning.train``, or one of its ``checkpoints/step_K``)
 holds::
 
     config.json                  scenario, overrides and the full EnvConfig
@@ -9,13 +9,13 @@ holds::
     weights.safetensors          every tensor: policy, optimisers, SAC's entropy coefficient
     vecnormalize.json            normalisation statistics (mean, var, count, clip) if used
     replay_buffer.safetensors    SAC's replay buffer, when asked for
-    manifest.json                SHA-256 of each file (``baselines.run_files``)
+    manifest.json                SHA-256 of each file (``baselines.learning.run_files``)
 
 Loading reads JSON and safetensors only: nothing is unpickled. The model is rebuilt from the
 algorithm and hyper-parameters on an environment of the saved config, then its state dicts are
 loaded with ``exact_match``. Legacy SB3 files (``model.zip`` is cloudpickled, ``*.pkl`` is a
 pickle: loading either can run arbitrary code) load only with ``trust=True`` and otherwise raise
-:class:`UntrustedModelError`. ``python -m baselines.model_io convert DIR --trust-pickle``
+:class:`UntrustedModelError`. ``python -m baselines.learning.model_io convert DIR --trust-pickle``
 rewrites a legacy run folder into this format and checks that the converted model gives the
 same actions as the original on 100 observations.
 """
@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from .run_files import RunFileError, atomic_write_json, atomic_write_with, verify_manifest, write_manifest
+from baselines.learning.run_files import (RunFileError, atomic_write_json, atomic_write_with, verify_manifest,
+                                          write_manifest)
 
 __all__ = ["MODEL_FORMAT", "UntrustedModelError", "save_model_folder", "load_model_folder",
            "load_legacy", "vecnormalize_to_dict", "vecnormalize_from_dict", "is_model_folder",
@@ -48,7 +49,7 @@ def untrusted(path: Path) -> UntrustedModelError:
     return UntrustedModelError(
         f"{path}: SB3 .zip and .pkl files are pickles, and unpickling can run arbitrary code. "
         "Load it only if you trust its origin: trust=True (command line: --trust-pickle), or "
-        "convert it once with `python -m baselines.model_io convert DIR --trust-pickle`")
+        "convert it once with `python -m baselines.learning.model_io convert DIR --trust-pickle`")
 
 
 # ------------------------------------------------------------------ state dicts <-> JSON + tensors
@@ -217,9 +218,9 @@ def load_model_folder(folder: Path, num_envs: int = 1, venv: Any = None, trainin
 
     from uuv_env.vector import UUVVecEnv
 
-    from .algorithms import DEFAULTS
-    from .algorithms import make_model as _make_model
-    from .run_config import config_from_dict
+    from baselines.learning.algorithms import DEFAULTS
+    from baselines.learning.algorithms import make_model as _make_model
+    from baselines.learning.run_config import config_from_dict
 
     folder = Path(folder)
     meta = _read_json(folder / "model.json")
@@ -321,7 +322,7 @@ def convert_legacy(folder: Path, trust: bool, remove: bool = True, check_rows: i
     """Rewrite the legacy run ``folder`` (model.zip, vecnormalize.pkl) in this format, check
     that both give identical actions on ``check_rows`` observations, and (``remove``) delete
     the pickles. Returns a summary (algo, rows checked, max action difference)."""
-    from .run_config import config_from_dict
+    from baselines.learning.run_config import config_from_dict
 
     folder = Path(folder)
     if not trust:
@@ -354,8 +355,9 @@ def convert_legacy(folder: Path, trust: bool, remove: bool = True, check_rows: i
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m baselines.model_io convert DIR... --trust-pickle [--keep-pickles]``."""
-    p = argparse.ArgumentParser(prog="python -m baselines.model_io", description=__doc__.split("\n")[0])
+    """``python -m baselines.learning.model_io convert DIR... --trust-pickle [--keep-pickles]``."""
+    p = argparse.ArgumentParser(prog="python -m baselines.learning.model_io",
+                                description=__doc__.split("\n")[0])
     sub = p.add_subparsers(dest="command", required=True)
     c = sub.add_parser("convert", help="rewrite legacy SB3 run folders without pickle")
     c.add_argument("folders", nargs="+", type=Path)

@@ -41,9 +41,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .policies import WorldObservation
+from baselines.scripted.base import WorldObservation
 
-__all__ = ["ObstacleAvoidance", "clearance_profile", "scripted_policy", "pinning_policy"]
+__all__ = ["ObstacleAvoidance", "clearance_profile"]
 
 
 def clearance_profile(x: np.ndarray, radius: np.ndarray,
@@ -188,55 +188,3 @@ class ObstacleAvoidance:
         closing = np.maximum(_dot(w.nb_velocity - w.velocity[..., None, :], away), 0.0)
         brake = np.where(near, self.damping * closing, 0.0)
         return np.sum((push + brake)[..., None] * away, axis=-2)
-
-
-def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs):
-    """The scripted formation policy: tuned consensus (``ConsensusPolicy.tuned``) + avoidance.
-
-    Under the link layer (TDMA, ALOHA, a broadcast ``message_period`` or a modem's time on air)
-    whose interval between two messages of a sender (``baselines.slow_link.schedule_interval``)
-    or effective delay (``baselines.consensus.effective_delay``) exceeds the tuned gains' delay
-    margin, the consensus cannot be stable and the policy is
-    :class:`baselines.slow_link.SlowLinkConsensus` (leaders-only pinning with dead reckoning)
-    with the same gains, whose default avoidance passes obstacles on the side of the slot
-    (``ObstacleAvoidance(side="slot")``; elsewhere on the vehicle's side)."""
-    from uuv_env import comms
-    from uuv_env.link import active
-
-    from .consensus import ConsensusPolicy, delay_margin, effective_delay
-    from .slow_link import SlowLinkConsensus, schedule_interval
-
-    if active(config):
-        base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
-        gains = {**base, **kwargs}
-        n = config.num_vehicles
-        margin = delay_margin(comms.static_adjacency(config.topology, n, config.adjacency),
-                              comms.pinning_vector(config.pinned_indices, n), gains.get("gamma", 1.0),
-                              gains.get("coupling", 1.0), gains.get("pinning_gain", 1.0))
-        if max(schedule_interval(config), effective_delay(config)) > margin:
-            slot_side = avoidance or ObstacleAvoidance(side="slot")
-            return SlowLinkConsensus(config, **{**gains, "avoidance": slot_side})
-    avoidance = avoidance or ObstacleAvoidance()
-    kwargs.pop("separation_age", None)  # SlowLinkConsensus only
-    kwargs.pop("approach_error", None)
-    kwargs.pop("approach_error_along", None)
-    return ConsensusPolicy.tuned(config, avoidance=avoidance, **kwargs)
-
-
-def pinning_policy(config, **kwargs):
-    """Leaders-only pinning as a baseline in its own right, on any link: the tuned gains of the
-    config's information structure (``ConsensusPolicy.TUNED_PINNED`` with pinned reference
-    access, else ``TUNED``), no follower-follower coupling, every vehicle tracking its own slot
-    error (measured, or estimated from the pinned vehicles' messages), the saturated approach
-    and the slot-side obstacle passage of :class:`baselines.slow_link.SlowLinkConsensus`.
-    ``make_policy("pinning")`` and ``baselines.evaluate --policies pinning[:PLANNER]`` build it;
-    ``kwargs`` override the gains or the ``SlowLinkConsensus`` options.
-
-    On the ordinary 0.1 s broadcast of the v1 scenarios it is a stronger controller than the
-    coupled consensus law, because it does not wait for the slow common mode of the leaders to
-    spread through the follower-follower links (``benchmarks/results/comparison_v1``)."""
-    from .consensus import ConsensusPolicy
-    from .slow_link import SlowLinkConsensus
-
-    base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
-    return SlowLinkConsensus(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})

@@ -1,7 +1,7 @@
 """PPO residual on consensus: a learned correction added to the scripted baseline's action.
 
 A *residual* agent acts through a wrapped environment in which every control period the
-scripted baseline (``baselines.factory.make_policy(spec.base)``, by default ``"consensus"``:
+scripted baseline (``baselines.scripted.registry.make_policy(spec.base)``, by default ``"consensus"``:
 tuned consensus + avoidance from the vehicle's own observation) computes its hand-point
 acceleration command, and the learner's action ``a`` in ``[-1, 1]^2`` adds
 ``a * spec.scale`` m/s^2 to it::
@@ -22,7 +22,7 @@ With a zero learned action the wrapped environment is the scripted baseline exac
 actions, same trajectories); :func:`zero_action_head` makes a fresh PPO / SAC policy output
 zero, so training starts from the baseline.
 
-A run folder of ``baselines.train`` with a residual records it in ``config.json`` under
+A run folder of ``baselines.learning.train`` with a residual records it in ``config.json`` under
 ``"residual"`` (:meth:`ResidualSpec.to_dict`); :func:`residual_of` reads it back and
 :func:`make_residual_core` / :class:`ResidualVecEnv` rebuild the wrapped environment for
 evaluation and training.
@@ -55,7 +55,7 @@ class ResidualSpec:
     """What the learned action is added to.
 
     Attributes:
-        base: a baseline name of ``baselines.factory.POLICIES`` (default ``"consensus"``).
+        base: a baseline name of ``baselines.scripted.registry.POLICIES`` (default ``"consensus"``).
         scale: hand-point acceleration (m/s^2) of a learned action of magnitude 1 per axis.
     """
 
@@ -63,7 +63,7 @@ class ResidualSpec:
     scale: float = 0.08
 
     def __post_init__(self) -> None:
-        from .factory import POLICY_NAMES
+        from baselines.scripted.registry import POLICY_NAMES
 
         if self.base not in POLICY_NAMES or self.base == "random":
             raise ValueError(f"residual base={self.base!r}: expected a scripted baseline of "
@@ -134,7 +134,7 @@ class ResidualCore(DecisionCore, _ResidualControl):
         if config.action_mode != "accel":
             raise ValueError(f"action_mode={config.action_mode!r}: a residual policy needs "
                              "action_mode='accel' (the residual is a hand-point acceleration)")
-        from .factory import make_policy
+        from baselines.scripted.registry import make_policy
 
         self.spec = spec or ResidualSpec()
         with warnings.catch_warnings():

@@ -71,9 +71,9 @@ from uuv_env.config import EnvConfig
 from uuv_env.dynamics import VehicleParams, hand_point_thrust
 from uuv_env.observations import ObservationLayout
 
-from .finned_autopilot import FinnedAutopilot
-from .information import fill_relative
-from .policies import BatchPolicy, WorldObservation, decode_world, to_obs_frame
+from baselines.scripted.finned_autopilot import FinnedAutopilot
+from baselines.scripted.information import fill_relative
+from baselines.scripted.base import BatchPolicy, WorldObservation, decode_world, to_obs_frame
 
 __all__ = ["tau_star", "network_matrix", "delay_margin", "effective_delay", "constant_delay_for",
            "simulate_linear_network",
@@ -217,7 +217,7 @@ class ConsensusPolicy(BatchPolicy):
             (the actuators still clip).
         sideslip_ff: aim the hand point along the slot velocity turned by the steady sideslip
             of the slot's turn rate, so the centre (not the hand point) ends on the slot.
-        avoidance: optional :class:`baselines.avoidance.ObstacleAvoidance` (or any object with
+        avoidance: optional :class:`baselines.scripted.avoidance.ObstacleAvoidance` (or any object with
             ``target_shift(w) -> (shift, rate, acc)`` moving the tracked target and
             ``acceleration(w)`` added after the saturation; world frame, SI units).
         hand_length: L (m) of the hand point; default ``config.hand_length`` (in
@@ -255,7 +255,7 @@ class ConsensusPolicy(BatchPolicy):
         self.envelope = envelope
         self.link_limit = link_limit
         self.params: VehicleParams = config.params
-        #: speed and course autopilot of the finned vehicle (``baselines/finned_autopilot.py``)
+        #: speed and course autopilot of the finned vehicle (``baselines/scripted/finned_autopilot.py``)
         self.autopilot = FinnedAutopilot(config.params) if config.finned else None
         if hand_length is not None and config.action_mode == "accel" \
                 and abs(hand_length - config.hand_length) > 1e-12:
@@ -286,7 +286,7 @@ class ConsensusPolicy(BatchPolicy):
         self._step: np.ndarray | None = None  # (B,) steps seen in the current episode
 
     #: Gains tuned for keep-v0 / obstacle-v0 on the default vehicle (see the module docstring of
-    #: baselines/evaluate_consensus.py for the sweeps): weak coupling, moderate pinning, strong
+    #: baselines/experiments/evaluate_consensus.py for the sweeps): weak coupling, moderate pinning, strong
     #: damping, and a feedback saturation inside the actuators' reach (yaw authority is small).
     TUNED = dict(gamma=1.5, coupling=0.05, pinning_gain=0.5, accel_limit=(0.15, 0.06),
                  min_speed=0.5, envelope=(0.3, 0.12))

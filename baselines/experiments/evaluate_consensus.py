@@ -2,10 +2,10 @@
 
 Run (both parts, 10 seeds, every delay x loss pair)::
 
-    .venv/bin/python -m baselines.evaluate_consensus --seeds 10 --pinned both --grid full \
+    .venv/bin/python -m baselines.experiments.evaluate_consensus --seeds 10 --pinned both --grid full \
         --out benchmarks/results/eval_consensus.json
 
-Every cell is one batched ``Core`` with B = number of seeds (``baselines.policies.run_batched``).
+Every cell is one batched ``Core`` with B = number of seeds (``baselines.scripted.base.run_batched``).
 
 **keep-v0** (defaults except the communication settings): formation error (RMS slot error of
 the centres, m) averaged over the episode and at its end, for constant delays of
@@ -58,9 +58,9 @@ import numpy as np
 
 from uuv_env.env import make_config
 
-from .avoidance import scripted_policy
-from .consensus import VARIANTS, ConsensusPolicy
-from .policies import run_batched
+from baselines.scripted.registry import scripted_policy
+from baselines.scripted.consensus import VARIANTS, ConsensusPolicy
+from baselines.scripted.base import run_batched
 
 DELAY_FACTORS = (0.0, 0.25, 0.5, 0.75, 1.0, 1.5)
 LOSSES = (0.0, 0.1, 0.3, 0.5)
@@ -191,7 +191,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     out["wall_s"] = time.perf_counter() - t0
     if args.out is not None:
         import sys
-        sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+        sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
         try:
             from common import machine_info
             out = {"machine": machine_info(), **out}
