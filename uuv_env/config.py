@@ -34,6 +34,8 @@ ACTION_MODES = ("thrust", "accel")
 RENDER_MODES = (None, "rgb_array", "human")
 OBS_FRAMES = ("body", "world")
 REFERENCE_ACCESS = ("all", "pinned")
+PLAN_SOURCES = ("current", "messages")
+RANGING_TIMES = ("receive", "send")
 CURRENT_MODELS = ("kinematic", "relative")
 SHAPINGS = ("none", "predicted_error")
 #: The paper's leaders, its UUVs 1, 4 and 9, as vehicle indices.
@@ -174,6 +176,14 @@ class EnvConfig:
     obs_slot_offset: bool = False  # neighbour field slot_offset = slot_j - slot_i (the design)
     nav_drift: float = 0.0  # m/sqrt(s), random-walk drift of an unpinned vehicle's own position fix
     ranging_noise: float = 0.0  # m, std of the acoustic-ranging error on each received rel. position
+    # --- what reaches a follower through the links (v2; docs/environment.md, "v2") -------------
+    # "current": every vehicle observes the reference plan now (its own slot velocity and
+    # acceleration, the design rotated by today's heading); "messages": a vehicle without the
+    # reference observes the plan as of the send time of its freshest leader message.
+    plan_source: str = "current"
+    # "receive": rel_position = p_j(t - tau) - p_i(t); "send": p_j(t_s) - p_i(t_s), the geometry
+    # when the packet was sent (one-way travel-time ranging).
+    ranging_time: str = "receive"
     # --- obstacle sensing (uuv_env/sonar.py) -----------------------------------------------------
     sonar_range: float | None = None  # m, forward sonar range; None: obstacles are charted
     sonar_fov: float = 2.0 * math.pi / 3.0  # rad, full field of view centred on the heading
@@ -304,6 +314,11 @@ class EnvConfig:
             raise _bad("obs_slot_offset", self.obs_slot_offset, "True or False")
         _finite("nav_drift", self.nav_drift, 0.0, 10.0)
         _finite("ranging_noise", self.ranging_noise, 0.0, 100.0)
+        _choice("plan_source", self.plan_source, PLAN_SOURCES)
+        _choice("ranging_time", self.ranging_time, RANGING_TIMES)
+        if self.plan_source == "messages" and self.reference_access != "pinned":
+            raise _bad("plan_source", self.plan_source, "'current' unless reference_access='pinned' "
+                       f"(reference_access={self.reference_access!r}: every vehicle knows the plan)")
         if self.sonar_range is not None:
             _finite("sonar_range", self.sonar_range, 0.0, 1e5, lo_open=True)
         _finite("sonar_fov", self.sonar_fov, 0.0, 2.0 * math.pi, lo_open=True)

@@ -36,6 +36,7 @@ from .config import EnvConfig
 from .events import ReformEvents
 from .infos import UNSET, reason_code
 from .kinematics import Kinematics
+from .manoeuvres import make_references
 from .metrics import Metrics, new_metrics, update_metrics
 from .numeric import REAL_KINDS, describe, is_real_numeric
 from .observations import ObservationBuilder, ObservationLayout
@@ -155,7 +156,11 @@ class Core:
         self.sonar = None if config.sonar_range is None else \
             Sonar(config, self.num_envs, self.obstacles)
         self.observations.sonar = self.sonar
-        self.reform_events = ReformEvents(self.scenario, self.tasks, self.planner, self.leader)
+        #: the reference of every environment (:mod:`uuv_env.manoeuvres`): a bank of plans
+        #: drawn per episode, or the scenario's one fixed path
+        self.references = make_references(self.scenario, config, self.num_envs)
+        self.reform_events = ReformEvents(self.scenario, self.tasks, self.planner, self.leader,
+                                          self.references)
         terms = reward_terms if reward_terms is not None else \
             getattr(self.scenario, "reward_terms", None) or DEFAULT_TERMS
         self.reward = Reward(terms)
@@ -165,6 +170,7 @@ class Core:
         self._init_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._planner_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._current_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._manoeuvre_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self.state: CoreState | None = None
         self._kin: Kinematics | None = None  # cache: kinematics of the last step
 
@@ -208,11 +214,13 @@ class Core:
             self._init_rngs[b] = np.random.default_rng(streams["init"])
             self._planner_rngs[b] = np.random.default_rng(streams["planner"])
             self._current_rngs[b] = np.random.default_rng(streams["currents"])
+            self._manoeuvre_rngs[b] = np.random.default_rng(streams["manoeuvres"])
             st.comm_key[b] = stream_key(streams["comms"])
             st.episode[b] = 0
         else:
             st.episode[b] += 1
-        ref0 = self.scenario.reference(np.zeros(1))
+        self.references.redraw(b, self._manoeuvre_rngs[b])
+        ref0 = self.references.at(np.array([b]), np.zeros(1))
         nominal_world = ref0.slots(self._nominal[None])[0][0]
         x0 = self.scenario.initial_state(self._init_rngs[b], self.config, nominal_world)
         pf = ref0.to_formation_frame(x0[:2].T[None])[0]
@@ -308,7 +316,7 @@ class Core:
         st = self.state
         t = self.time(st)
         cur = self.plant.ground_current(st.current_phase, t)
-        return self._kinematics(st.phys, self.scenario.reference(t), st.delta, cur)
+        return self._kinematics(st.phys, self.references(t), st.delta, cur)
 
     def communicate(self, kin: Kinematics) -> np.ndarray:
         """Broadcast this step's messages and deliver what arrives; returns the distances
@@ -377,7 +385,7 @@ class Core:
     def global_state(self) -> np.ndarray:
         """Centralised-critic state (B, 9N + 2) float32: per vehicle slot error (2), world
         velocity (2), cos psi, sin psi, u, v, r; then the reference velocity (2). World frame."""
-        ref = self.scenario.reference(self.time())
+        ref = self.references(self.time())
         k = self._kin if self._kin is not None else self.kinematics()
         per = np.stack([k.ex, k.ey, k.vx, k.vy, k.c, k.s, k.u, k.v, k.r], -1)
         out = np.concatenate([per.reshape(self.num_envs, -1), ref.velocity], -1).astype(np.float32)
@@ -388,7 +396,7 @@ class Core:
         """Target slot of every vehicle (B, N, 2) in the world frame, now."""
         kin = self._kin
         if kin is None or kin.num_envs != self.num_envs:
-            return self.scenario.reference(self.time()).slots(self.state.delta)[0]
+            return self.references(self.time()).slots(self.state.delta)[0]
         return kin.slots()
 
     @property
@@ -441,6 +449,6 @@ class Core:
             positions=st.phys[:2, b].T.copy(), headings=st.phys[2, b].copy(),
             slots=self.slots_world()[b], trails=trails, obstacles=self.obstacles,
             known=self.known()[b, :, :, :2].astype(np.float64), known_of=self.leader,
-            group=st.group[b].copy(), reference=self.scenario.reference(t).position[b],
+            group=st.group[b].copy(), reference=self.references(t).position[b],
             time=float(t[b]), formation_error=float(st.metrics.error[b]),
             title=self.config.scenario, vehicle_length=self.config.params.length)

@@ -25,6 +25,8 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from .manoeuvres import FixedReferences
+
 __all__ = ["ReformEvents"]
 
 
@@ -38,8 +40,10 @@ class ReformEvents:
         leader: index of the vehicle whose picture the planner uses.
     """
 
-    def __init__(self, scenario, tasks: Sequence, planner, leader: int) -> None:
+    def __init__(self, scenario, tasks: Sequence, planner, leader: int, references=None) -> None:
         self.scenario, self.tasks, self.planner, self.leader = scenario, tuple(tasks), planner, leader
+        #: each environment's reference (:mod:`uuv_env.manoeuvres`); default the scenario's path
+        self.references = references if references is not None else FixedReferences(scenario.reference)
         self.n = tasks[0].num_slots
         self._events = tuple(scenario.events)
         self._reform_times = np.array(scenario.reform_times, dtype=float)
@@ -74,7 +78,7 @@ class ReformEvents:
         for row, b in enumerate(idx):
             # The leader plans from what it knows: its own state now, the others delayed.
             pic = view[row]
-            sample = self.scenario.reference(t[b:b + 1])
+            sample = self.references.at(np.array([b]), t[b:b + 1])
             pf = sample.to_formation_frame(pic[None])[0]
             plan = self.planner.plan(pf, self.tasks[0], rngs[b])
             st.delta[b], st.group[b] = plan.slots, plan.group
@@ -92,7 +96,7 @@ class ReformEvents:
             view = self._carried(view, envs, now)
             unheard = self._sent[envs, self.leader] == 0  # (E, N): only the reset message held
             if unheard.any():  # told its slot at reset: it is taken to sail there
-                slots = self.scenario.reference(now).slots(st.delta[envs])[0]
+                slots = self.references.at(envs, now).slots(st.delta[envs])[0]
                 view = np.where(unheard[..., None], slots, view)
         view[:, self.leader] = st.phys[:2, envs, self.leader].T
         return view
@@ -103,8 +107,9 @@ class ReformEvents:
         out = np.empty_like(view)
         for row, b in enumerate(envs):
             sent = self._sent[b, self.leader].astype(np.float64) * self._period  # (N,)
-            then = self.scenario.reference(sent).to_formation_frame(view[row][:, None])[:, 0]  # (N, 2)
-            ref = self.scenario.reference(now[row:row + 1])
+            then = self.references.at(np.full(len(sent), b), sent).to_formation_frame(
+                view[row][:, None])[:, 0]  # (N, 2)
+            ref = self.references.at(np.array([b]), now[row:row + 1])
             c, s = np.cos(ref.heading[0]), np.sin(ref.heading[0])
             out[row, :, 0] = ref.position[0, 0] + c * then[:, 0] - s * then[:, 1]
             out[row, :, 1] = ref.position[0, 1] + s * then[:, 0] + c * then[:, 1]
@@ -140,7 +145,7 @@ class ReformEvents:
         for row, b in enumerate(idx):
             ev = events[k[b]]
             task = self.tasks[ev.task]
-            sample = self.scenario.reference(t[b:b + 1])
+            sample = self.references.at(np.array([b]), t[b:b + 1])
             pf = sample.to_formation_frame(pic[row][None])[0]
             plan = self.planner.plan(pf, task, rngs[b])
             before = st.last_assignment[b, ev.task]

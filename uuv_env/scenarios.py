@@ -21,6 +21,7 @@ from .pose import push_apart
 from .registry import Registry
 from .reward import RewardTerm
 from .task import FormationTask, SubFormation
+from .manoeuvres import Manoeuvres
 from .reference import Reference
 from .shapes import make_shape
 
@@ -71,6 +72,9 @@ class Scenario:
         events: reform events (:class:`Event`); when given they replace ``reform_times`` and
             may switch between the formations of :meth:`tasks`.
         reward_terms: the reward terms (:mod:`uuv_env.reward`); None: ``DEFAULT_TERMS``.
+        manoeuvres: per-episode manoeuvre plans (:class:`uuv_env.manoeuvres.Manoeuvres`): each
+            environment draws its own reference at reset, starting from ``reference``'s start,
+            heading and speed; None: every episode sails ``reference``.
     """
 
     name: str = ""
@@ -85,6 +89,7 @@ class Scenario:
     init_speed: float = 1.0
     events: tuple[Event, ...] = ()
     reward_terms: tuple[RewardTerm, ...] | None = None
+    manoeuvres: Manoeuvres | None = None
 
     def task(self, config: EnvConfig) -> FormationTask:  # pragma: no cover - abstract
         raise NotImplementedError
