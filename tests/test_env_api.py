@@ -132,7 +132,8 @@ def test_pickle_round_trip():
 def test_make_env_defaults_and_overrides():
     """Catches make_env ignoring overrides or accepting unknown keys silently."""
     e = make_env()
-    assert e.config.scenario == "keep-v1" and len(e.possible_agents) == 9
+    assert e.config.scenario == "keep-v2" and len(e.possible_agents) == 9
+    assert e.config.plan_source == "messages" and e.config.ranging_time == "send"
     assert e.config.reference_access == "pinned" and e.config.pinned_indices == (0, 3, 8)
     e = make_env("reform-v0", num_vehicles=6, delay=0.3, max_cycles=10)
     assert len(e.possible_agents) == 6 and e.config.delay_model == "constant"

@@ -75,7 +75,8 @@ def test_env_space_matches_layout(scenario, short_env):
     assert obs["uuv_0"].shape == (ObservationLayout.for_config(env.config).size,)
     k = env.config.max_neighbours  # None: every other vehicle; k: the k nearest, with ids
     blocks = 4 if k is None else min(k, 4)
-    width = 14 + 2 * env.config.obs_slot_offset + (0 if k is None else 2)
+    width = 14 + 2 * env.config.obs_slot_offset + (0 if k is None else 2) \
+        + 6 * (env.config.plan_source == "messages")  # the broadcast plan (v2)
     want = 14 + width * blocks + 4 * env.config.num_obstacles_obs
     assert env.layout.size == want
 

@@ -14,7 +14,7 @@ from uuv_env.scenarios import OBSTACLE_V0_OBSTACLES, get_scenario, register_scen
 def test_every_scenario_documents_itself(scenario):
     """Catches a scenario registered without the docstring users rely on."""
     sc = get_scenario(scenario)
-    doc = type(sc).__doc__ or ""
+    doc = sc.doc
     assert scenario in doc and "Episode" in doc
 
 

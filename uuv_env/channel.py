@@ -10,7 +10,10 @@ implements it for B environments of N vehicles:
 - ``stale`` (B, N, N, M) complex64: a copy of each held message older than the ring (made
   just before its ring slot is overwritten);
 - ``held`` (B, N, N) int32: the send step of the message receiver i holds of sender j;
-- ``link`` (B, N, N): the current adjacency ``a_ij``.
+- ``link`` (B, N, N): the current adjacency ``a_ij``;
+- ``stale_own`` (B, N, N) complex64, only with ``EnvConfig.ranging_time="send"``: receiver i's
+  own position at the send step of the message it holds of j, for held messages older than
+  the ring (inside the ring it is read from i's own broadcast at that step).
 
 :meth:`AcousticChannel.nearest` picks, per receiver, the k linked senders nearest by the held
 position (the observation's ``max_neighbours`` layout); :meth:`AcousticChannel.held_messages`
@@ -100,6 +103,7 @@ class AcousticChannel:
         self._rows_off = (np.arange(b)[:, None, None] * n + others[None]).astype(np.int32)
         k = config.max_neighbours
         self._gather_buf = np.empty((b, n, n - 1 if k is None else min(k, n - 1), m), np.complex64)
+        self.stale_own = np.zeros((b, n, n), np.complex64) if config.ranging_time == "send" else None
         #: link weights of the neighbour blocks when the topology does not change (not "range")
         self.static_links = None if self._range else \
             offdiag(self.static_adjacency[None])[0].astype(np.float32)
@@ -127,6 +131,8 @@ class AcousticChannel:
         self.history[:, b] = message[None]
         self.stale[b] = message[None, :, :]
         self.held[b] = 0
+        if self.stale_own is not None:
+            self.stale_own[b] = message[:, _POSITION.start][:, None]
         self.link[b] = self.static_adjacency
         if self.link_layer is not None:
             self.link_layer.reset(b)
@@ -177,6 +183,9 @@ class AcousticChannel:
         if expiring.any():
             bi, ri, si = np.nonzero(expiring)
             self.stale[bi, ri, si] = self.history[self.held[bi, ri, si] % self.ring, bi, si]
+            if self.stale_own is not None:
+                self.stale_own[bi, ri, si] = self.history[self.held[bi, ri, si] % self.ring, bi, ri,
+                                                          _POSITION.start]
 
     def _ring_rows(self, held: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The ring as rows of messages (H B N, M) and the row of each held message (send step
@@ -256,6 +265,29 @@ class AcousticChannel:
         if self._gather_buf.shape[2] != senders.shape[-1]:
             self._gather_buf = np.empty(senders.shape + (MESSAGE_WIDTH,), np.complex64)
         return self._gather(held, rows, step, out=self._gather_buf, senders=senders), held
+
+    def own_at_send(self, step: np.ndarray, held: np.ndarray,
+                    senders: np.ndarray | None = None) -> np.ndarray:
+        """Each receiver's own position (B, N, k) complex64 at the send steps ``held`` (B, N, k)
+        of its neighbour blocks (``senders`` as in :meth:`held_messages`; None: every other
+        vehicle in index order): its own broadcast of that step from the ring, or the copy
+        kept in ``stale_own`` when older (needs ``EnvConfig.ranging_time="send"``)."""
+        if self.stale_own is None:
+            raise RuntimeError("own_at_send needs EnvConfig.ranging_time='send'")
+        b, n = self.num_envs, self.n
+        own_rows = np.broadcast_to((np.arange(b)[:, None] * n + np.arange(n)[None, :])[..., None],
+                                   held.shape)
+        flat = self.history.reshape(-1, MESSAGE_WIDTH)[:, _POSITION.start]
+        out = flat[(held & self._ring_mask) * np.int32(b * n) + own_rows]
+        old = held <= (step[:, None, None] - self.ring)
+        if old.any():
+            stale = self.stale_own
+            if senders is None:
+                out[old] = offdiag(stale)[old]
+            else:
+                bi, ri, ki = np.nonzero(old)
+                out[old] = stale[bi, ri, senders[bi, ri, ki]]
+        return out
 
     def neighbour_links(self, senders: np.ndarray | None = None) -> np.ndarray:
         """Link weights ``a_ij`` of the neighbour blocks (B or 1, N, N-1), or of the blocks of

@@ -116,6 +116,9 @@ class Core:
                 raise ValueError(f"scenario {self.scenario.name} built {task.num_slots} slots "
                                  f"for num_vehicles={n}")
         self.planner = make_planner(config.planner)
+        #: the reference of every environment (:mod:`uuv_env.manoeuvres`): a bank of plans
+        #: drawn per episode, or the scenario's one fixed path
+        self.references = make_references(self.scenario, config, self.num_envs)
         self.obstacles = np.asarray(self.scenario.obstacles, dtype=float).reshape(-1, 3)
         self.leader = int(config.pinned_indices[0]) if config.pinned_indices else 0
         #: where each kernelised stage runs, "numba" or "numpy" (``EnvConfig.backend``,
@@ -156,9 +159,7 @@ class Core:
         self.sonar = None if config.sonar_range is None else \
             Sonar(config, self.num_envs, self.obstacles)
         self.observations.sonar = self.sonar
-        #: the reference of every environment (:mod:`uuv_env.manoeuvres`): a bank of plans
-        #: drawn per episode, or the scenario's one fixed path
-        self.references = make_references(self.scenario, config, self.num_envs)
+        self.observations.references = self.references
         self.reform_events = ReformEvents(self.scenario, self.tasks, self.planner, self.leader,
                                           self.references)
         terms = reward_terms if reward_terms is not None else \
@@ -343,6 +344,9 @@ class Core:
         if self.sonar is not None:
             self.sonar.update(kin.x, kin.y, kin.c, kin.s, st.drift if self._navigating else None,
                               st.comm_key, st.episode, st.step)
+        if self.layout.plan:
+            return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key,
+                                           st.episode, delta=st.delta)
         return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key, st.episode)
 
     def episode_end(self, reason: list[str]) -> tuple[np.ndarray, np.ndarray]:

@@ -16,12 +16,12 @@ from pettingzoo.utils.conversions import parallel_to_aec
 from .config import EnvConfig
 from .decision import make_core
 from .numeric import all_real, describe, is_real_numeric
-from .scenarios import get_scenario, list_scenarios
+from .scenarios import DEFAULT_SCENARIO, get_scenario, list_scenarios
 
 __all__ = ["UUVFormationEnv", "make_config", "parallel_env", "env"]
 
 
-def make_config(scenario: str = "keep-v1", **overrides: Any) -> EnvConfig:
+def make_config(scenario: str = DEFAULT_SCENARIO, **overrides: Any) -> EnvConfig:
     """Config of ``scenario`` with its defaults, then ``overrides`` (unknown keys raise)."""
     if not isinstance(scenario, str):
         raise TypeError(f"scenario={scenario!r}: expected a scenario name (str), one of "
@@ -87,17 +87,20 @@ class UUVFormationEnv(ParallelEnv):
     **Arguments.** ``scenario`` (see ``list_scenarios()``) and any :class:`EnvConfig` field.
 
     **Version history.** v0: initial release (every vehicle observes its slot error). v1
-    scenarios (the default, ``make_env()`` builds keep-v1): only pinned vehicles observe the
-    reference position; a ``slot_offset`` neighbour field carries the formation design;
-    velocities are over ground in a current; navigation drift and ranging noise; scenario
-    events that switch formations and fire on the state (obstacle-v1); ``reassigned`` and
-    ``reform_trigger_time`` infos. The v0 scenarios are unchanged (pinned trajectory digests).
+    scenarios: only pinned vehicles observe the reference position; a ``slot_offset``
+    neighbour field carries the formation design; velocities are over ground in a current;
+    navigation drift and ranging noise; scenario events that switch formations and fire on the
+    state (obstacle-v1); ``reassigned`` and ``reform_trigger_time`` infos. v2 scenarios (the
+    default, ``make_env()`` builds keep-v2; ``uuv_env/scenarios_v2.py``): the plan reaches
+    followers only through the leaders' delayed messages (``plan_*`` neighbour fields),
+    per-episode manoeuvres, send-time ranging. The v0 and v1 scenarios are unchanged (pinned
+    trajectory digests).
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "name": "uuv_formation_v0",
                 "is_parallelizable": True, "render_fps": 10}
 
-    def __init__(self, scenario: str = "keep-v1", config: EnvConfig | None = None, **overrides: Any):
+    def __init__(self, scenario: str = DEFAULT_SCENARIO, config: EnvConfig | None = None, **overrides: Any):
         if config is not None and not isinstance(config, EnvConfig):
             raise TypeError(f"config={config!r}: expected an EnvConfig (or None)")
         self.config = config.with_overrides(**overrides) if config is not None \

@@ -22,6 +22,11 @@ neighbour k  pinned                  1 if vehicle j is pinned to the reference  
 neighbour k  age                     age of the held message, tau                            s
 neighbour k  link                    a_ij (0 = no link: the other fields are stale)          -
 neighbour k  slot_offset             slot_j - slot_i, the formation design (optional)        m
+neighbour k  plan_heading            cos, sin of the plan heading a leader broadcast (v2)    -
+neighbour k  plan_speed              the plan's speed at the send time (v2)                  m/s
+neighbour k  plan_turn_rate          the plan's turn rate at the send time (v2)              rad/s
+neighbour k  plan_accel              the plan's tangential acceleration (v2)                 m/s^2
+neighbour k  plan_valid              1 if the sender broadcasts the plan (a leader) (v2)     -
 neighbour k  vehicle_id              j / (N - 1), who the block is (``max_neighbours`` only)  -
 neighbour k  present                 1 = a neighbour, 0 = padding (``max_neighbours`` only)  -
 obstacle k   rel_position            obstacle centre - p_i                                   m
@@ -34,6 +39,14 @@ obstacle k   present                 1 if this entry is an obstacle, 0 = padding
 use without knowing the reference position. With ``reference_access="pinned"`` the own
 ``slot_error`` of an unpinned vehicle and the ``error`` / ``error_rate`` fields of an unpinned
 sender are zero (the ``pinned`` flags say which).
+
+With ``EnvConfig.plan_source="messages"`` (v2) the plan reaches a vehicle without the
+reference only through the leaders' messages (:mod:`uuv_env.plan_view`): its ``slot_velocity``,
+``slot_acceleration`` and ``slot_error_rate`` and the rotation of every ``slot_offset`` are
+those of the plan at the send time of its freshest leader message, and the ``plan_*`` fields
+carry what each leader broadcast. With ``EnvConfig.ranging_time="send"`` (v2)
+``rel_position`` is ``p_j(t_s) - p_i(t_s)``, the geometry when the packet was sent (plus the
+ranging noise): a vehicle carries its own motion across the message's age itself.
 
 Neighbour blocks list the other vehicles in increasing index order (vehicle i skips itself).
 With ``EnvConfig.max_neighbours = k`` there are instead ``min(k, N - 1)`` blocks: the k
@@ -61,6 +74,8 @@ from . import navigation
 from .channel import MESSAGE_FIELDS, MESSAGE_WIDTH, AcousticChannel, message_pair
 from .comms import offdiag
 from .kinematics import Kinematics
+from .plan_view import (NEIGHBOUR_PLAN_FIELDS, design_offsets, freshest_leader_steps, neighbour_plan,
+                        own_plan)
 
 __all__ = ["ObservationLayout", "ObservationBuilder", "OWN_FIELDS", "NEIGHBOUR_FIELDS",
            "NEIGHBOUR_FIELDS_WITH_OFFSET", "NEIGHBOUR_ID_FIELDS", "OBSTACLE_FIELDS", "NEIGHBOUR_FROM_MESSAGE",
@@ -93,6 +108,7 @@ class ObservationLayout:
         slot_offset: neighbour blocks carry the ``slot_offset`` field.
         max_neighbours: None = one block per other vehicle, index order; k = ``min(k, N - 1)``
             blocks of the nearest linked neighbours with ``vehicle_id`` and ``present``.
+        plan: neighbour blocks carry the broadcast plan (``plan_*`` fields; v2).
         own: field -> slice into the vector.
         neighbour_start, neighbour_size: neighbour k's block starts at
             ``neighbour_start + k * neighbour_size``.
@@ -105,12 +121,14 @@ class ObservationLayout:
     num_obstacles: int
     slot_offset: bool = False
     max_neighbours: int | None = None
+    plan: bool = False
 
     @classmethod
     def for_config(cls, config) -> ObservationLayout:
         """The layout of an :class:`uuv_env.config.EnvConfig`."""
         return cls(config.num_vehicles, config.num_obstacles_obs, bool(config.obs_slot_offset),
-                   getattr(config, "max_neighbours", None))
+                   getattr(config, "max_neighbours", None),
+                   getattr(config, "plan_source", "current") == "messages")
 
     @cached_property
     def nearest(self) -> bool:
@@ -126,6 +144,8 @@ class ObservationLayout:
     @cached_property
     def neighbour_fields(self) -> tuple[tuple[str, int], ...]:
         base = NEIGHBOUR_FIELDS_WITH_OFFSET if self.slot_offset else NEIGHBOUR_FIELDS
+        if self.plan:
+            base = base + NEIGHBOUR_PLAN_FIELDS
         return base + NEIGHBOUR_ID_FIELDS if self.nearest else base
 
     @cached_property
@@ -202,9 +222,10 @@ class ObservationLayout:
                "slot_velocity": vel, "slot_acceleration": acc, "pinned": 1.0,
                "rel_position": pos, "rel_velocity": 2 * vel, "error": pos, "error_rate": vel,
                "yaw_rate": rate, "age": age, "link": link, "radius": pos, "present": 1.0,
-               "slot_offset": pos, "vehicle_id": 1.0}
+               "slot_offset": pos, "vehicle_id": 1.0, "plan_heading": 1.0, "plan_speed": vel,
+               "plan_turn_rate": rate, "plan_accel": acc, "plan_valid": 1.0}
         lo, hi = np.empty(self.size, np.float32), np.empty(self.size, np.float32)
-        nonneg = {"pinned", "age", "link", "radius", "present", "vehicle_id"}
+        nonneg = {"pinned", "age", "link", "radius", "present", "vehicle_id", "plan_speed", "plan_valid"}
 
         def fill(fields, base):
             for name, sl in _slices(fields, base).items():
@@ -306,11 +327,18 @@ class ObservationBuilder:
         self._mine = [MESSAGE_FIELDS.index(f) for f in ("x", "y", "vx", "vy")]
         n = config.num_vehicles
         self._own_buf = np.empty((self.num_envs, n, layout.own_size // 2), np.complex128)
+        self._plan = layout.plan
+        self._send_time = getattr(config, "ranging_time", "receive") == "send"
+        self._leaders = np.asarray(pinning) > 0
+        #: each environment's reference (set by the core; needed with ``plan_source="messages"``)
+        self.references = None
         #: the :class:`uuv_env.sonar.Sonar` memory (``EnvConfig.sonar_range``), or None: charted
         self.sonar = None
 
-    def _own_block(self, kin: Kinematics, drift: np.ndarray) -> np.ndarray:
-        """Own block (B, N, own_size / 2) complex128 (a scratch array)."""
+    def _own_block(self, kin: Kinematics, drift: np.ndarray,
+                   plan: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:
+        """Own block (B, N, own_size / 2) complex128 (a scratch array); ``plan``: the slot
+        velocity and acceleration (B, N, 2) each vehicle knows, when not the current ones."""
         own, lay = self._own_buf, self.layout.own
         ow = own.view(np.float64)
         h, e, er = lay["heading"].start, lay["slot_error"], lay["slot_error_rate"].start
@@ -320,9 +348,15 @@ class ObservationBuilder:
             ow[..., e] += drift
         if self._restricted:  # withheld from vehicles that do not know the reference
             ow[..., e] *= self.access[None, :, None]
-        ow[..., er], ow[..., er + 1] = kin.evx, kin.evy
-        ow[..., lay["slot_velocity"]] = kin.svel
-        ow[..., lay["slot_acceleration"]] = kin.sacc
+        if plan is None:
+            ow[..., er], ow[..., er + 1] = kin.evx, kin.evy
+            ow[..., lay["slot_velocity"]] = kin.svel
+            ow[..., lay["slot_acceleration"]] = kin.sacc
+        else:
+            svel, sacc = plan
+            ow[..., er], ow[..., er + 1] = kin.vx - svel[..., 0], kin.vy - svel[..., 1]
+            ow[..., lay["slot_velocity"]] = svel
+            ow[..., lay["slot_acceleration"]] = sacc
         if self._body:
             own[..., self._rotated] *= own[..., self._heading].conj()
         bv = lay["body_velocity"].start
@@ -331,7 +365,8 @@ class ObservationBuilder:
         return own
 
     def build(self, kin: Kinematics, channel: AcousticChannel, step: np.ndarray,
-              drift: np.ndarray, comm_key: np.ndarray, episode: np.ndarray) -> np.ndarray:
+              drift: np.ndarray, comm_key: np.ndarray, episode: np.ndarray,
+              delta: np.ndarray | None = None) -> np.ndarray:
         """Observations (B, N, D) float32, a fresh array.
 
         Args:
@@ -339,12 +374,19 @@ class ObservationBuilder:
             channel: the channel whose held messages the vehicles see.
             step, comm_key, episode: (B,) step counters and the environments' link keys.
             drift: (B, N, 2) navigation drift of each vehicle's own position fix.
+            delta: (B, N, 2) target slots, formation frame (needed with ``plan_source="messages"``).
         """
         cfg, lay = self.config, self.layout
         b, n = kin.x.shape
         obs = np.empty((b, n, lay.size), np.float32)
         obs_c = obs.view(np.complex64)
-        own = self._own_block(kin, drift)
+        plan = plan_heading = None
+        if self._plan:
+            known = freshest_leader_steps(channel.held, self._leaders, self.access, step)
+            svel, sacc, plan_heading = own_plan(self.references, known, delta, cfg.control_period)
+            with_ref = self.access[None, :, None] > 0  # they observe the plan now, as in v1
+            plan = (np.where(with_ref, kin.svel, svel), np.where(with_ref, kin.sacc, sacc))
+        own = self._own_block(kin, drift, plan)
         obs_c[..., self._own] = own
         # Neighbours: the held messages as complex numbers (B, N, N-1, M) minus the own
         # position and velocity, then the vectors rotated (one complex multiply each).
@@ -359,7 +401,10 @@ class ObservationBuilder:
         mf = mine.view(np.float32)
         for col, value in zip(self._mine, (kin.x, kin.y, kin.vx, kin.vy)):
             mf[..., col] = value[..., None]
+        sent_from = g[..., self._msg_position.start].copy() if self._send_time else None
         np.subtract(g, mine, out=g)
+        if sent_from is not None:  # the geometry at the send time: p_j(t_s) - p_i(t_s)
+            g[..., self._msg_position.start] = sent_from - channel.own_at_send(step, held, senders)
         if cfg.ranging_noise > 0.0:
             nx, ny = navigation.ranging_noise(comm_key, episode, held, cfg.ranging_noise, position)
             g[..., self._msg_position.start] += (nx + 1j * ny).astype(np.complex64)
@@ -374,7 +419,13 @@ class ObservationBuilder:
         nb[..., nb_lay["age"].start] = (step[:, None, None] - held).astype(np.float32) \
             * np.float32(cfg.control_period)
         nb[..., nb_lay["link"].start] = channel.neighbour_links(senders)
-        if lay.slot_offset:  # the design: slot_j - slot_i, now, in the observation frame
+        if lay.slot_offset and plan_heading is not None:  # the design as of the known plan
+            off = design_offsets(delta, plan_heading, senders)
+            if self._body:
+                off = off * own[..., self._heading].conj()
+            o = nb_lay["slot_offset"].start
+            nb[..., o], nb[..., o + 1] = off.real, off.imag
+        elif lay.slot_offset:  # the design: slot_j - slot_i, now, in the observation frame
             sp = (kin.x - kin.ex) + 1j * (kin.y - kin.ey)  # (B, N) world slots
             if senders is None:
                 off = offdiag(sp[:, None, :] - sp[:, :, None])  # (B, N, N-1): slot_j - slot_i
@@ -385,6 +436,15 @@ class ObservationBuilder:
                 off = off * own[..., self._heading].conj()
             o = nb_lay["slot_offset"].start
             nb[..., o], nb[..., o + 1] = off.real, off.imag
+        if lay.plan:  # what each leader broadcast of the plan, as of its send time
+            ids = lay.neighbour_index(n)[None] if senders is None else senders
+            lead = np.broadcast_to(self._leaders[ids], held.shape)
+            fields = neighbour_plan(self.references, held, lead, cfg.control_period)
+            if self._body:
+                hc = (fields[..., 0] + 1j * fields[..., 1]) * own[..., self._heading.start, None].conj()
+                fields[..., 0], fields[..., 1] = hc.real, hc.imag
+            p = nb_lay["plan_heading"].start
+            nb[..., p:p + 6] = fields
         if senders is not None:
             nb[..., nb_lay["vehicle_id"].start] = senders / (n - 1)
             nb[..., nb_lay["present"].start] = present
@@ -423,7 +483,8 @@ TYPICAL_SCALES: dict[str, float] = {
     "slot_acceleration": 0.1, "body_velocity": 1.0, "yaw_rate": 0.1, "pinned": 1.0,
     "rel_position": 20.0, "rel_velocity": 1.0, "error": 5.0, "error_rate": 1.0,
     "age": 1.0, "link": 1.0, "slot_offset": 20.0, "radius": 20.0, "present": 1.0,
-    "vehicle_id": 1.0,
+    "vehicle_id": 1.0, "plan_heading": 1.0, "plan_speed": 1.0, "plan_turn_rate": 0.02,
+    "plan_accel": 0.1, "plan_valid": 1.0,
 }
 
 

@@ -25,8 +25,8 @@ from .manoeuvres import Manoeuvres
 from .reference import Reference
 from .shapes import make_shape
 
-__all__ = ["Scenario", "Event", "register_scenario", "get_scenario", "list_scenarios", "SCENARIOS",
-           "V1_INFORMATION", "OCEAN_REALISM"]
+__all__ = ["DEFAULT_SCENARIO", "Scenario", "Event", "register_scenario", "get_scenario", "list_scenarios",
+           "SCENARIOS", "V1_INFORMATION", "OCEAN_REALISM"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +72,8 @@ class Scenario:
         events: reform events (:class:`Event`); when given they replace ``reform_times`` and
             may switch between the formations of :meth:`tasks`.
         reward_terms: the reward terms (:mod:`uuv_env.reward`); None: ``DEFAULT_TERMS``.
+        description: what the scenario is, when it is built from another one with
+            ``dataclasses.replace`` (``doc`` falls back to the class docstring).
         manoeuvres: per-episode manoeuvre plans (:class:`uuv_env.manoeuvres.Manoeuvres`): each
             environment draws its own reference at reset, starting from ``reference``'s start,
             heading and speed; None: every episode sails ``reference``.
@@ -90,6 +92,12 @@ class Scenario:
     events: tuple[Event, ...] = ()
     reward_terms: tuple[RewardTerm, ...] | None = None
     manoeuvres: Manoeuvres | None = None
+    description: str = ""
+
+    @property
+    def doc(self) -> str:
+        """The scenario's documentation: ``description``, else its class docstring."""
+        return self.description or type(self).__doc__ or ""
 
     def task(self, config: EnvConfig) -> FormationTask:  # pragma: no cover - abstract
         raise NotImplementedError
@@ -122,6 +130,9 @@ def _check_version(name: str) -> None:
     if not head or not ver.isdigit():
         raise ValueError(f"scenario name {name!r}: expected '<name>-v<N>'")
 
+
+#: The scenario of ``make_env()`` with no arguments (registered by ``uuv_env/scenarios_v2.py``).
+DEFAULT_SCENARIO = "keep-v2"
 
 #: Every registered scenario by name (:class:`uuv_env.registry.Registry`; names end in ``-vN``).
 SCENARIOS: Registry[Scenario] = Registry("scenario", check_name=_check_version)

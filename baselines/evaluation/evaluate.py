@@ -200,7 +200,7 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
     for s in specs:
         if s == "random":
             out.append(PolicySpec("random", "random"))
-        elif s.partition(":")[0] in ("consensus", "scripted", "consensus-bare", "pinning"):
+        elif s.partition(":")[0] in ("consensus", "scripted", "consensus-bare", "pinning", "predictor"):
             head, _, planner = s.partition(":")
             kind = "consensus" if head == "scripted" else head
             out.append(PolicySpec(s, kind, planner=planner or None))
@@ -219,6 +219,7 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
             runs = find_models(Path(s))
             if not runs:
                 raise ValueError(f"policy {s!r}: not random, consensus[:planner], pinning[:planner], "
+                                 "predictor[:planner], "
                                  "models, an SB3 .zip, or a directory holding baselines.learning.train model "
                                  "folders "
                                  "(model.json + config.json, or legacy model.zip + config.json)")
@@ -289,6 +290,10 @@ def build_cell_policy(spec: PolicySpec, scenario: str, comm: CommSetting,
         from baselines.scripted.registry import pinning_policy
 
         return pinning_policy(config), config
+    if spec.kind == "predictor":
+        from baselines.scripted.registry import predictor_policy
+
+        return predictor_policy(config), config
     model, saved, stats = load_model(spec.path, trust)
     if saved is not None:
         config = saved.with_overrides(**{**{k: getattr(config, k) for k in CELL_KEYS}, **overrides})
@@ -457,7 +462,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--scenarios", nargs="+", default=None,
                     help=f"default {' '.join(DEFAULT_SCENARIOS)} (planner mode: reform-v1 obstacle-v1)")
     ap.add_argument("--policies", nargs="+", default=list(DEFAULT_POLICIES),
-                    help="random | consensus[:PLANNER] | pinning[:PLANNER] | models | PATH (SB3 runs)")
+                    help="random | consensus[:PLANNER] | pinning[:PLANNER] | predictor[:PLANNER] | models | "
+                         "PATH (SB3 runs)")
     ap.add_argument("--planners", nargs="*", default=None,
                     help=f"planner mode: consensus with each planner ({' '.join(ALL_PLANNERS)})")
     ap.add_argument("--learned-planners", nargs="+", default=[], metavar="PLANNER",

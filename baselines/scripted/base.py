@@ -128,7 +128,11 @@ class WorldObservation:
     Obstacles (B, N, K[, 2]): ``ob_position`` centre relative to p_i (m), ``ob_radius`` (m),
     ``ob_present``. The three late neighbour fields default to None (hand-built observations);
     the consensus law then falls back to the neighbours' centre errors. ``nb_slot_offset``
-    (slot_j - slot_i, world, m) is set when the layout carries the design field.
+    (slot_j - slot_i, world, m) is set when the layout carries the design field. With the plan
+    through the messages (``EnvConfig.plan_source="messages"``, v2) the broadcast reference
+    state of each block is set too: ``nb_plan_heading`` (cos, sin of the plan heading, world),
+    ``nb_plan_speed`` (m/s), ``nb_plan_turn_rate`` (rad/s), ``nb_plan_accel`` (m/s^2) and
+    ``nb_plan_valid`` (1 for a leader's block), all as of the block's send time.
     """
 
     heading: np.ndarray
@@ -155,6 +159,11 @@ class WorldObservation:
     nb_pinned: np.ndarray | None = None
     nb_slot_offset: np.ndarray | None = None
     nb_index: np.ndarray | None = None
+    nb_plan_heading: np.ndarray | None = None
+    nb_plan_speed: np.ndarray | None = None
+    nb_plan_turn_rate: np.ndarray | None = None
+    nb_plan_accel: np.ndarray | None = None
+    nb_plan_valid: np.ndarray | None = None
 
 
 def _rotate(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -196,6 +205,11 @@ def decode_world(obs: np.ndarray, layout: ObservationLayout, frame: str,
     else:
         ob_pos = np.zeros(obs.shape[:2] + (0, 2))
         ob_rad = ob_pre = np.zeros(obs.shape[:2] + (0,))
+    plan = {}
+    if layout.plan:
+        plan = dict(nb_plan_heading=world(layout.neighbours(obs, "plan_heading"), cn, sn),
+                    **{f"nb_{name}": layout.neighbours(obs, name)[..., 0]
+                       for name in ("plan_speed", "plan_turn_rate", "plan_accel", "plan_valid")})
     return WorldObservation(
         heading=heading, u=u, v=v, r=r, velocity=velocity,
         error=world(layout.own_field(obs, "slot_error")),
@@ -216,6 +230,7 @@ def decode_world(obs: np.ndarray, layout: ObservationLayout, frame: str,
         nb_slot_offset=world(layout.neighbours(obs, "slot_offset"), cn, sn)
         if layout.slot_offset else None,
         nb_index=layout.neighbour_ids(obs),
+        **plan,
     )
 
 

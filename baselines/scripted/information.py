@@ -30,15 +30,40 @@ import numpy as np
 
 from baselines.scripted.base import WorldObservation
 
-__all__ = ["fill_relative", "relative_errors"]
+__all__ = ["fill_relative", "relative_errors", "freshest_leader", "broadcast_turn_rate"]
 
 
 def _perp(vec: np.ndarray) -> np.ndarray:
     return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
 
 
+def freshest_leader(w: WorldObservation) -> tuple[np.ndarray, np.ndarray]:
+    """Per vehicle (B, N): the block index of the freshest linked leader message (the one the
+    own plan fields come from with the plan through the messages) and whether there is one."""
+    lead = (w.nb_link > 0) & (w.nb_pinned > 0.5)
+    if w.nb_plan_valid is not None:
+        lead &= w.nb_plan_valid > 0.5
+    age = np.where(lead, w.nb_age, np.inf)
+    return np.argmin(age, axis=-1), lead.any(axis=-1)
+
+
+def broadcast_turn_rate(w: WorldObservation) -> np.ndarray | None:
+    """The plan's turn rate (B, N) as the freshest linked leader broadcast it, or None when the
+    layout has no broadcast plan (v0, v1)."""
+    if w.nb_plan_turn_rate is None:
+        return None
+    k, ok = freshest_leader(w)
+    rate = np.take_along_axis(w.nb_plan_turn_rate, k[..., None], -1)[..., 0]
+    return np.where(ok, rate, 0.0)
+
+
 def _slot_turn_rate(w: WorldObservation) -> np.ndarray:
-    """Turn rate (B, N) of the own slot from its velocity and acceleration (0 when at rest)."""
+    """Turn rate (B, N) of the own slot: the leaders' broadcast turn rate where the layout has
+    it (the slot acceleration also holds the alpha J R delta and centripetal terms, biased in
+    the ramps), else from the slot velocity and acceleration (0 when at rest)."""
+    broadcast = broadcast_turn_rate(w)
+    if broadcast is not None:
+        return broadcast
     sv, sa = w.slot_velocity, w.slot_acceleration
     speed2 = np.sum(sv * sv, axis=-1)
     return np.where(speed2 > 1e-6, (sv[..., 0] * sa[..., 1] - sv[..., 1] * sa[..., 0])

@@ -17,7 +17,7 @@ from uuv_env.registry import Registry
 from baselines.scripted.avoidance import ObstacleAvoidance
 from baselines.scripted.base import BatchPolicy, RandomPolicy
 
-__all__ = ["POLICIES", "POLICY_NAMES", "make_policy", "scripted_policy", "pinning_policy"]
+__all__ = ["POLICIES", "POLICY_NAMES", "make_policy", "scripted_policy", "pinning_policy", "predictor_policy"]
 
 def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs):
     """The scripted formation policy: tuned consensus (``ConsensusPolicy.tuned``) + avoidance.
@@ -71,6 +71,17 @@ def pinning_policy(config, **kwargs):
     return SlowLinkConsensus(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})
 
 
+def predictor_policy(config, **kwargs):
+    """Predictor-based delay compensation (:class:`baselines.scripted.predictor.PredictorPinning`):
+    leaders-only pinning on the present reconstructed from the delayed messages, with the gains
+    and options of :func:`pinning_policy`. ``make_policy("predictor")`` builds it."""
+    from baselines.scripted.consensus import ConsensusPolicy
+    from baselines.scripted.predictor import PredictorPinning
+
+    base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
+    return PredictorPinning(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})
+
+
 PolicyFactory = Callable[..., BatchPolicy]
 
 POLICIES: Registry[PolicyFactory] = Registry("policy")
@@ -82,6 +93,7 @@ for _name, _variant in (("consensus", "delayed"), ("consensus-delayed", "delayed
     POLICIES.register(_name, lambda config, seed, _v=_variant, **kw: scripted_policy(config, variant=_v, **kw))
 
 POLICIES.register("pinning", lambda config, seed, **kw: pinning_policy(config, **kw))
+POLICIES.register("predictor", lambda config, seed, **kw: predictor_policy(config, **kw))
 
 #: Names of the built-in baselines accepted by :func:`make_policy`.
 POLICY_NAMES: tuple[str, ...] = tuple(POLICIES.list())

@@ -60,7 +60,7 @@ from baselines.scripted.consensus import ConsensusPolicy
 from baselines.scripted.information import fill_relative
 from baselines.scripted.base import decode_world
 
-__all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
+__all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG", "FAR_AWAY"]
 
 #: Saturation (m) of the tracked slot error: 2.5 m gives a closing speed of 0.56 m/s with the
 #: tuned gains (gamma 1.5, pinning 0.5). From a sweep of the round saturation on obstacle-real-v1
@@ -77,7 +77,8 @@ APPROACH_ERROR = 2.5
 #: through the file into the vehicle behind it after the final event).
 APPROACH_ERROR_ALONG = 3.0
 
-_FAR = 1e4  # m: where a neighbour whose message is too old is put for the separation field
+#: m: where a neighbour whose message is too old is put for the separation field
+FAR_AWAY = 1e4
 
 
 def schedule_interval(config) -> float:
@@ -163,24 +164,33 @@ class SlowLinkConsensus(ConsensusPolicy):
             eh = eh * np.minimum(1.0, 1.0 / np.maximum(size, 1e-12))
         return super().feedback(w, eh, ehd)
 
+    def _fresh_leaders(self, w) -> np.ndarray:
+        """``nb_pinned`` (B, N, k) with the leader messages sent before the design last changed
+        masked out (a new assignment makes the old slot errors meaningless)."""
+        off = w.nb_slot_offset
+        if off is None:
+            return w.nb_pinned
+        if self._since is None or self._since.shape != off.shape[:2]:
+            self._offset, self._since = off.copy(), np.full(off.shape[:2], np.inf)
+        # A new design changes pair distances; a rotating formation only turns the vectors
+        # (by ~omega T |delta| per step), which must not discard the leaders' messages.
+        changed = np.any(np.abs(np.hypot(off[..., 0], off[..., 1])
+                                - np.hypot(self._offset[..., 0], self._offset[..., 1])) > 1e-3, axis=-1)
+        self._since = np.where(changed, 0.0, self._since + self.period)
+        self._since = np.where(np.isnan(self._offset).all(axis=(-1, -2)), np.inf, self._since)
+        self._offset = off.copy()
+        fresh = w.nb_age <= self._since[..., None] + 1e-6
+        return np.where(fresh, w.nb_pinned, 0.0)
+
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         w = decode_world(obs, self.layout, self.config.obs_frame,
                          ground=self.config.current_model == "relative")
-        off = w.nb_slot_offset
-        if off is not None:
-            if self._since is None or self._since.shape != off.shape[:2]:
-                self._offset, self._since = off.copy(), np.full(off.shape[:2], np.inf)
-            changed = np.any(np.abs(off - self._offset) > 1e-3, axis=(-1, -2))
-            self._since = np.where(changed, 0.0, self._since + self.period)
-            self._since = np.where(np.isnan(self._offset).all(axis=(-1, -2)), np.inf, self._since)
-            self._offset = off.copy()
-            fresh = w.nb_age <= self._since[..., None] + 1e-6
-            w = replace(w, nb_pinned=np.where(fresh, w.nb_pinned, 0.0))
+        w = replace(w, nb_pinned=self._fresh_leaders(w))
         if self.relative:
             w = fill_relative(w)
         w = replace(w, pinned=np.ones_like(w.pinned))  # every vehicle tracks its own estimate
         if self.separation_age is not None:  # an old position is no guide to where j is now
             stale = (w.nb_age > self.separation_age)[..., None]
-            w = replace(w, nb_position=np.where(stale, _FAR, w.nb_position),
+            w = replace(w, nb_position=np.where(stale, FAR_AWAY, w.nb_position),
                         nb_velocity=np.where(stale, w.velocity[..., None, :], w.nb_velocity))
         return self.to_action(w, self.desired_acceleration(w))

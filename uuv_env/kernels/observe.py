@@ -32,8 +32,9 @@ _F32_INF = np.float32(np.inf)
 
 
 def supports(config) -> bool:
-    """Whether the kernel covers ``config`` (every observation option)."""
-    return True
+    """Whether the kernel covers ``config``: every observation option of v0 and v1; not yet the
+    plan read from messages nor the send-time ranging of v2 (those run on numpy)."""
+    return config.plan_source == "current" and config.ranging_time == "receive"
 
 
 @inline

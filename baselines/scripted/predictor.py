@@ -1,0 +1,156 @@
+"""Predictor-based delay compensation: leaders-only pinning on a present reconstructed from the
+delayed messages with a motion model.
+
+A follower's information is old in three ways (``uuv_env/plan_view.py``): it knows the plan as
+of the send time ``s*`` of its freshest leader message (age ``tau*``), each leader's message is
+that leader's state at its own send time, and with send-time ranging each relative position is
+the geometry at the send time. The predictor carries all three to now before it tracks the slot
+as leaders-only pinning does (:class:`baselines.scripted.slow_link.SlowLinkConsensus`):
+
+- the plan: slot velocity ``v(s*) + tau* a(s*)``; the design rotated by the broadcast turn rate
+  times ``tau*`` (the broadcast rate, not one read from the slot acceleration, which also holds
+  the centripetal and ramp terms);
+- the geometry: ``p_j(s_j) - p_i(t) = [p_j(s_j) - p_i(s_j)] - [p_i(t) - p_i(s_j)]``, the own
+  displacement over the age dead-reckoned from the vehicle's own velocity history (trapezoid
+  rule over the control periods since the reset);
+- the leader's slot: slot j moved along its velocity from ``s_j`` to now, the velocity taken
+  linear in time from the plan at ``s*``:
+  ``int v_slot_j = tau_j v_j(s*) + a_j / 2 (tau*^2 - (tau* - tau_j)^2)``.
+
+The own slot error is then the mean over the linked leaders of
+``e_j(s_j) - (p_j(s_j) - p_i(t)) + offset_ij(t) - int v_slot_j``, and its rate the own velocity
+minus the carried slot velocity. This is the standard remedy of the literature
+(predictor-based delay compensation for marine vehicle formations: J. Mar. Sci. Eng. 12(9):1533,
+2024, doi:10.3390/jmse12091533; Yukhimets and Filaretov, J. Mar. Sci. Eng. 10(8):1141, 2022,
+doi:10.3390/jmse10081141). On layouts without the broadcast plan (v0, v1) the plan terms drop
+out (the own plan is current) and, with receive-time ranging, so does the odometry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from baselines.scripted.base import WorldObservation, decode_world
+from baselines.scripted.information import broadcast_turn_rate, freshest_leader
+from baselines.scripted.slow_link import FAR_AWAY, SlowLinkConsensus
+
+__all__ = ["PredictorPinning", "ODOMETRY_STEPS"]
+
+#: Control periods of own velocity history kept for dead reckoning (the observation's ages are
+#: clipped at ``EnvConfig.obs_age_limit``, 60 s = 600 periods by default).
+ODOMETRY_STEPS = 1024
+
+
+def _perp(vec: np.ndarray) -> np.ndarray:
+    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
+
+
+def _rotate(vec: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.stack([c * vec[..., 0] - s * vec[..., 1], s * vec[..., 0] + c * vec[..., 1]], axis=-1)
+
+
+class PredictorPinning(SlowLinkConsensus):
+    """Leaders-only pinning on the reconstructed present (module docstring). Arguments as
+    :class:`baselines.scripted.slow_link.SlowLinkConsensus`; the design-change detector and
+    the slot-side avoidance are the same."""
+
+    def __init__(self, config, **kwargs) -> None:
+        super().__init__(config, **kwargs)
+        self.send_time = getattr(config, "ranging_time", "receive") == "send"
+        self._track: np.ndarray | None = None  # (H, B, N, 2) dead-reckoned positions
+        self._last_v: np.ndarray | None = None  # (B, N, 2) velocity at the last call
+        self._count: np.ndarray | None = None  # (B,) calls since each environment's reset
+
+    def reset(self, seed=None, mask: np.ndarray | None = None) -> None:
+        super().reset(seed, mask)
+        if self._track is None or mask is None:
+            self._track = self._last_v = self._count = None
+        else:
+            self._count[np.asarray(mask, bool)] = 0
+
+    # ------------------------------------------------------------------ odometry
+    def _odometry(self, velocity: np.ndarray) -> None:
+        """Advance the dead-reckoned position with the trapezoid rule on the own velocity."""
+        b, n = velocity.shape[:2]
+        if self._track is None or self._track.shape[1:3] != (b, n):
+            self._track = np.zeros((ODOMETRY_STEPS, b, n, 2))
+            self._last_v = velocity.copy()
+            self._count = np.zeros(b, np.int64)
+        fresh = self._count == 0
+        last = np.where(fresh[:, None, None], velocity, self._last_v)
+        prev = self._track[(self._count - 1) % ODOMETRY_STEPS, np.arange(b)]
+        here = np.where(fresh[:, None, None], 0.0, prev + 0.5 * self.period * (last + velocity))
+        self._track[self._count % ODOMETRY_STEPS, np.arange(b)] = here
+        self._last_v = velocity.copy()
+        self._count = self._count + 1
+
+    def displacement(self, age: np.ndarray) -> np.ndarray:
+        """Own displacement ``p_i(t) - p_i(t - age)`` (B, N, k, 2) over the blocks' ages (B, N, k),
+        from the dead-reckoned track (back to the reset at most)."""
+        b = age.shape[0]
+        now = self._count - 1  # (B,)
+        back = np.minimum(np.rint(age / self.period).astype(np.int64), now[:, None, None])
+        back = np.minimum(back, ODOMETRY_STEPS - 1)
+        rows = (now[:, None, None] - back) % ODOMETRY_STEPS
+        envs = np.broadcast_to(np.arange(b)[:, None, None], age.shape)
+        veh = np.broadcast_to(np.arange(age.shape[1])[None, :, None], age.shape)
+        then = self._track[rows, envs, veh]
+        here = self._track[now % ODOMETRY_STEPS, np.arange(b)][:, :, None, :]
+        return here - then
+
+    # ------------------------------------------------------------------ the law
+    def reconstruct(self, w: WorldObservation) -> WorldObservation:
+        """``w`` with the own slot error, its rate, the slot velocity, the design and the
+        neighbours' relative positions carried to now (module docstring)."""
+        self._odometry(w.velocity)
+        nb_position = w.nb_position
+        if self.send_time:
+            nb_position = nb_position - self.displacement(w.nb_age)
+        k, has_leader = freshest_leader(w)
+        tau = np.take_along_axis(w.nb_age, k[..., None], -1)[..., 0]
+        tau = np.where(has_leader, tau, 0.0)
+        omega = broadcast_turn_rate(w)
+        plan_known = omega is not None
+        sv_s, sa_s = w.slot_velocity, w.slot_acceleration
+        own_ref = w.pinned > 0.5  # these observe the plan now
+        if plan_known:
+            tau_p = np.where(own_ref, 0.0, tau)
+        else:  # the plan is current; the slot turns at the rate its acceleration gives
+            tau_p = np.zeros_like(tau)
+            sv2 = np.sum(sv_s * sv_s, axis=-1)
+            omega = np.where(sv2 > 1e-6, (sv_s[..., 0] * sa_s[..., 1] - sv_s[..., 1] * sa_s[..., 0])
+                             / np.maximum(sv2, 1e-6), 0.0)
+        sv_now = sv_s + tau_p[..., None] * sa_s
+        off_s = w.nb_slot_offset
+        off_now = _rotate(off_s, (omega * tau_p)[..., None])
+        # slot j from its send time to now, velocity linear in time from the plan at s*
+        tau_j = w.nb_age
+        v_j = sv_s[..., None, :] + omega[..., None, None] * _perp(off_s)
+        a_j = sa_s[..., None, :] - (omega * omega)[..., None, None] * off_s
+        ts = tau_p[..., None]
+        moved = tau_j[..., None] * v_j + 0.5 * a_j * (ts * ts - (ts - tau_j) ** 2)[..., None]
+        guess_j = w.nb_error - nb_position + off_now - moved
+        lead = (w.nb_link > 0) & (w.nb_pinned > 0.5)
+        count = lead.sum(axis=-1)
+        guess = np.sum(np.where(lead[..., None], guess_j, 0.0), axis=-2) / np.maximum(count, 1)[..., None]
+        error = np.where(own_ref[..., None], w.error, np.where(count[..., None] > 0, guess, 0.0))
+        rate = np.where(own_ref[..., None], w.error_rate, w.velocity - sv_now)
+        return replace(w, error=error, error_rate=rate, slot_velocity=sv_now, nb_slot_offset=off_now,
+                       nb_position=nb_position)
+
+    def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        w = decode_world(obs, self.layout, self.config.obs_frame,
+                         ground=self.config.current_model == "relative")
+        if w.nb_slot_offset is None:
+            raise ValueError("PredictorPinning needs the slot_offset field (EnvConfig.obs_slot_offset)")
+        w = replace(w, nb_pinned=self._fresh_leaders(w))
+        w = self.reconstruct(w)
+        w = replace(w, pinned=np.ones_like(w.pinned))  # every vehicle tracks its own estimate
+        if self.separation_age is not None:
+            stale = (w.nb_age > self.separation_age)[..., None]
+            w = replace(w, nb_position=np.where(stale, FAR_AWAY, w.nb_position),
+                        nb_velocity=np.where(stale, w.velocity[..., None, :], w.nb_velocity))
+        return self.to_action(w, self.desired_acceleration(w))
