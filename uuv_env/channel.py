@@ -104,6 +104,8 @@ class AcousticChannel:
         k = config.max_neighbours
         self._gather_buf = np.empty((b, n, n - 1 if k is None else min(k, n - 1), m), np.complex64)
         self.stale_own = np.zeros((b, n, n), np.complex64) if config.ranging_time == "send" else None
+        #: per-environment constant delay in steps (``EnvConfig.delay_range``), drawn at reset
+        self.episode_delay = np.zeros((b, 1, 1), np.int32) if config.delay_range is not None else None
         #: link weights of the neighbour blocks when the topology does not change (not "range")
         self.static_links = None if self._range else \
             offdiag(self.static_adjacency[None])[0].astype(np.float32)
@@ -141,6 +143,15 @@ class AcousticChannel:
             dist = np.hypot(xb[:, :, None] - xb[:, None, :], yb[:, :, None] - yb[:, None, :])
             self.link[[b]] = comms.range_adjacency(self.static_adjacency, dist, self.config.comm_range)
 
+    def draw_delay(self, b: int, rng: np.random.Generator) -> float:
+        """Environment ``b``'s delay for the new episode, U(``delay_range``) seconds from ``rng``
+        (rounded up to whole control periods like every delay); returns the seconds drawn."""
+        lo, hi = self.config.delay_range
+        seconds = float(rng.uniform(lo, hi))
+        self.episode_delay[b] = comms.delay_steps("constant", seconds, self.config.control_period,
+                                                  self.depth)
+        return seconds
+
     def send(self, step: np.ndarray, kin: Kinematics, drift: np.ndarray | None = None) -> None:
         """Every vehicle broadcasts its message (``pack(kin, drift)``) at ``step`` (B,)."""
         self.broadcast(step, self.pack(kin, drift))
@@ -171,7 +182,8 @@ class AcousticChannel:
             self.held = self.link_layer.deliver(self.held, self.link, step, key, episode, dist,
                                                 u_delay, u_loss)
         else:
-            d = comms.delay_steps(model, cfg.delay_seconds, cfg.control_period, self.depth,
+            d = self.episode_delay if self.episode_delay is not None else \
+                comms.delay_steps(model, cfg.delay_seconds, cfg.control_period, self.depth,
                                   u_delay=u_delay, dist=dist, sound_speed=cfg.sound_speed,
                                   jitter=cfg.delay_jitter, max_range=cfg.acoustic_max_range)
             delivered = self.link > 0

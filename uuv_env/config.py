@@ -146,6 +146,10 @@ class EnvConfig:
     delay: str | float = "uniform"  # a model name, or a number of seconds = constant delay
     delay_time: float = 0.3  # constant: tau; uniform: tau_max; acoustic: fixed latency (s)
     delay_jitter: float = 0.0  # acoustic: extra uniform delay in [0, jitter] per message (s)
+    # Delay randomisation (training over delays): with the constant model, each episode of each
+    # environment draws its delay uniformly from (low, high) s, from its seeded "links" stream;
+    # None: delay_time for every episode.
+    delay_range: tuple[float, float] | None = None
     sound_speed: float = 1500.0  # m/s (seawater 1450-1540)
     acoustic_max_range: float = 1500.0  # m, range beyond which the acoustic delay stops growing
     packet_loss: float = 0.0  # probability that a message is lost
@@ -260,6 +264,14 @@ class EnvConfig:
             _finite("delay", self.delay, 0.0, 600.0)
         _finite("delay_time", self.delay_time, 0.0, 600.0)
         _finite("delay_jitter", self.delay_jitter, 0.0, 600.0)
+        if self.delay_range is not None:
+            r = self.delay_range
+            if not isinstance(r, (tuple, list)) or len(r) != 2:
+                raise _bad("delay_range", r, "None or a pair (low, high) of seconds")
+            _finite("delay_range[0]", r[0], 0.0, 600.0)
+            _finite("delay_range[1]", r[1], float(r[0]), 600.0)
+            if self.delay_model != "constant":
+                raise _bad("delay_range", r, f"None unless delay='constant' (delay={self.delay!r})")
         _finite("sound_speed", self.sound_speed, 0.0, 1e5, lo_open=True)
         _finite("acoustic_max_range", self.acoustic_max_range, 0.0, 1e6, lo_open=True)
         _finite("packet_loss", self.packet_loss, 0.0, 1.0)
@@ -429,6 +441,8 @@ class EnvConfig:
         extra = self.packet_duration if self.modem is not None else 0.0
         if model == "none":
             return extra
+        if model == "constant" and self.delay_range is not None:
+            return max(tau, float(self.delay_range[1])) + extra
         if model in ("constant", "uniform"):
             return tau + extra
         return tau + self.delay_jitter + self.acoustic_max_range / self.sound_speed + extra

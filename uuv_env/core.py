@@ -172,6 +172,9 @@ class Core:
         self._planner_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._current_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._manoeuvre_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._link_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        #: (B,) the constant delay (s) each environment drew for its episode (``delay_range``)
+        self.episode_delay = np.full(self.num_envs, np.nan)
         self.state: CoreState | None = None
         self._kin: Kinematics | None = None  # cache: kinematics of the last step
 
@@ -216,6 +219,7 @@ class Core:
             self._planner_rngs[b] = np.random.default_rng(streams["planner"])
             self._current_rngs[b] = np.random.default_rng(streams["currents"])
             self._manoeuvre_rngs[b] = np.random.default_rng(streams["manoeuvres"])
+            self._link_rngs[b] = np.random.default_rng(streams["links"])
             st.comm_key[b] = stream_key(streams["comms"])
             st.episode[b] = 0
         else:
@@ -249,6 +253,8 @@ class Core:
         cur = self.plant.ground_current(st.current_phase[b:b + 1], np.zeros(1))
         k0 = Kinematics.from_state(st.phys[:, b:b + 1], ref0, st.delta[b:b + 1], cur)
         self.channel.reset(b, self.channel.pack(k0, st.drift[b:b + 1])[0], x0[0], x0[1])
+        if self.channel.episode_delay is not None:
+            self.episode_delay[b] = self.channel.draw_delay(b, self._link_rngs[b])
         new_metrics(1, self.n, len(self.obstacles), into=st.metrics, at=b, positions=x0[:2].T, rel=pf,
                     slot_error=np.stack([k0.ex[0], k0.ey[0]], axis=-1))
 

@@ -20,8 +20,9 @@ __all__ = ["STREAMS", "spawn_streams", "stream_key", "hash_uniform_pair", "hash_
 
 #: Named streams spawned from the reset seed, in a fixed order. A new stream is appended, never
 #: inserted: child k of a ``SeedSequence`` depends only on k, so the earlier streams keep their
-#: numbers ("manoeuvres": the per-episode reference plans of the v2 scenarios).
-STREAMS = ("init", "comms", "currents", "planner", "manoeuvres")
+#: numbers ("manoeuvres": the per-episode reference plans of the v2 scenarios; "links": the
+#: per-episode delay of ``EnvConfig.delay_range``).
+STREAMS = ("init", "comms", "currents", "planner", "manoeuvres", "links")
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -103,8 +103,9 @@ def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth
 def supports_link(config) -> bool:
     """Whether the channel kernels cover ``config``'s link layer: none (the ideal broadcast) or
     TDMA (any modem, loss model and guard); slotted ALOHA and the broadcast link layer do not;
-    nor yet the receivers' own send-time positions of ``ranging_time="send"`` (numpy)."""
-    if config.ranging_time == "send":
+    nor yet the receivers' own send-time positions of ``ranging_time="send"`` or the
+    per-episode delays of ``delay_range`` (numpy)."""
+    if config.ranging_time == "send" or config.delay_range is not None:
         return False
     return not link.active(config) or config.medium_access == "tdma"
 
