@@ -30,7 +30,7 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     Returns per-policy mean and 95 % CI half-width (1.96 s / sqrt(n)) of each metric."""
     from baselines.scripted.registry import make_policy
     from baselines.scripted.base import run_batched
-    from baselines.learning.residual import LABEL, residual_of
+    from baselines.learning.residual import residual_of
     from baselines.learning.train import _resolve_path, load_trained
     from uuv_env import make_config
 
@@ -42,7 +42,7 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     base = make_config(config.scenario, max_cycles=config.max_cycles, **overrides)
     cons = run_batched(make_policy("consensus", base), base, list(seeds)).summary
     out: dict[str, Any] = {"run": str(run), "seeds": list(seeds), "overrides": overrides,
-                           "learned_label": LABEL if residual is not None else "learned"}
+                           "learned_label": residual.label if residual is not None else "learned"}
     for label, per in (("learned", learned), ("consensus", {k: cons[k] for k in learned})):
         out[label] = {key: summarise(values) for key, values in per.items()}
     return out

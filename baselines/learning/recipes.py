@@ -112,6 +112,16 @@ def _residual(measured: str, timesteps: int, time_limit: float, **env: Any) -> R
                   residual=dict(_RESIDUAL))
 
 
+#: v2: one policy per scenario over every delay, a residual on the predictor baseline trained with
+#: a constant delay drawn per episode from 0-4 s (``EnvConfig.delay_range``).
+V2_DELAYS: dict[str, Any] = dict(delay="constant", delay_range=(0.0, 4.0))
+
+
+def _residual_v2(measured: str, timesteps: int, time_limit: float) -> Recipe:
+    base = _residual(measured, timesteps, time_limit, **V2_DELAYS)
+    return Recipe(**{**base.__dict__, "residual": dict(_RESIDUAL, base="predictor")})
+
+
 _OBSTACLE_PLAIN = _recipes("TRAINING_NOTES.md, obstacle-v1 PPO (720 s: did not form)",
                            "not measured: the keep-v1 SAC recipe", ppo_timesteps=10_000_000)
 
@@ -124,6 +134,10 @@ RECIPES: dict[str, dict[str, Recipe]] = {
     "obstacle-v1": {"ppo": _residual("TRAINING_NOTES.md, obstacle-v1 PPO residual on consensus",
                                      3_000_000, 1200.0),
                     "sac": _OBSTACLE_PLAIN["sac"]},
+    "keep-v2": {"ppo": _residual_v2("TRAINING_NOTES.md, keep-v2 PPO residual on predictor", 4_000_000,
+                                    2700.0)},
+    "reform-v2": {"ppo": _residual_v2("not measured: the keep-v2 recipe", 4_000_000, 2700.0)},
+    "obstacle-v2": {"ppo": _residual_v2("not measured: the keep-v2 recipe", 4_000_000, 2700.0)},
 }
 
 #: scenario -> variant name -> recipe (``--variant NAME``).

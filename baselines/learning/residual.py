@@ -46,7 +46,8 @@ from uuv_env.decision import DecisionCore
 __all__ = ["ResidualSpec", "ResidualCore", "ResidualVecEnv", "make_residual_core", "residual_of",
            "zero_action_head", "LABEL"]
 
-#: How a residual agent is named in tables, figures and notes.
+#: How a residual agent on the default base is named in tables, figures and notes
+#: (:attr:`ResidualSpec.label` for any base).
 LABEL = "PPO residual on consensus"
 
 
@@ -70,6 +71,11 @@ class ResidualSpec:
                              f"{[p for p in POLICY_NAMES if p != 'random']}")
         if not (isinstance(self.scale, (int, float)) and math.isfinite(self.scale) and self.scale > 0):
             raise ValueError(f"residual scale={self.scale!r}: expected a finite number > 0 (m/s^2)")
+
+    @property
+    def label(self) -> str:
+        """How the agent is named in tables and figures, e.g. "PPO residual on predictor"."""
+        return f"PPO residual on {self.base}"
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe form (``config.json`` key ``"residual"``)."""

@@ -67,7 +67,6 @@ from uuv_env.extras import require_rl
 from baselines.learning.algorithms import ALGOS, DEFAULTS
 from baselines.learning.algorithms import make_model as _make_model
 from baselines.learning.recipes import add_recipe_arguments, resolve_settings
-from baselines.learning.residual import LABEL as RESIDUAL_LABEL
 from baselines.learning.residual import ResidualSpec, ResidualVecEnv, zero_action_head
 from baselines.learning.checkpoints import (ResumePoint, StopOnSignal, _episode_metrics_callback,
                                             _time_limit_callback, checkpoint_callback, latest_checkpoint,
@@ -317,7 +316,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             "timesteps_per_s": round(done_now / wall, 1) if wall > 0 else None,
             "hyperparams": hp, "overrides": _jsonable(overrides), "started_utc": started,
             "residual": None if residual is None else residual.to_dict(),
-            "policy_label": algo.upper() if residual is None else RESIDUAL_LABEL,
+            "policy_label": algo.upper() if residual is None else residual.label,
             "torch_threads": torch.get_num_threads(), "versions": _versions(),
             "time_limit_s": time_limit,
             "stopped_by_time_limit": bool(time_limit) and int(model.num_timesteps) < target,
@@ -337,7 +336,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         if curves:
             from baselines.learning.curves import run_figures
 
-            label = algo if residual is None else RESIDUAL_LABEL
+            label = algo if residual is None else residual.label
             info.update(run_figures(model, config, venv if normalize else None, metrics.history, out,
                                     f"{scenario} {label}, seed {seed}", eval_seeds, residual))
         save_model_folder(out, model, algo, hp, saved, num_envs, venv if normalize else None,
