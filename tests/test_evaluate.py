@@ -27,7 +27,7 @@ def test_tiny_grid_end_to_end_has_every_metric_for_every_policy(tmp_path):
     res = main(["--scenarios", "keep-v0", "--policies", "random", "consensus", "--seeds", "2",
                 "--delays", "none", "1.5margin", "--set", "max_cycles=40", "--out", str(out),
                 "--no-progress"])
-    assert {(r["comm"], r["policy"]) for r in res.rows} == \
+    assert {(r["comm"].partition("=")[0], r["policy"]) for r in res.rows} == \
         {(c, p) for c in ("none", "1.5margin") for p in ("random", "consensus")}
     for r in res.rows:
         assert r["episodes"] == 2
@@ -69,8 +69,8 @@ def test_comm_settings_and_margin():
     a constant delay in seconds, and each packet loss must be applied."""
     tau = consensus_margin(make_config("keep-v0"))
     assert 0.0 < tau < 5.0
-    grid = {c.name: c for c in comm_settings("keep-v0", ["none", "default", "1.5margin", "0.4"],
-                                             [0.0])}
+    grid = {c.name.partition("=")[0]: c for c in comm_settings("keep-v0", ["none", "default",
+                                                                           "1.5margin", "0.4"], [0.0])}
     assert dict(grid["none"].overrides)["delay"] == "none" and grid["none"].max_delay_s == 0.0
     dflt = make_config("keep-v0")
     assert grid["default"].max_delay_s == pytest.approx(dflt.max_delay)
@@ -78,7 +78,8 @@ def test_comm_settings_and_margin():
 
     eff = effective_delay(make_config("keep-v0", **dict(grid["1.5margin"].overrides)))
     assert abs(eff - 1.5 * tau) <= 0.05 + 1e-9
-    assert grid["0.4"].max_delay_s == pytest.approx(0.4)
+    assert grid["0.4s"].max_delay_s == pytest.approx(0.4)
+    assert grid["1.5margin"].name == f"1.5margin={eff:.3f}s"  # the label states the seconds
     lossy = comm_settings("keep-v0", ["none"], [0.0, 0.2])
     assert [c.loss for c in lossy] == [0.0, 0.2] and lossy[1].name == "none+loss0.2"
 

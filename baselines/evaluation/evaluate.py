@@ -92,7 +92,7 @@ __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "
 CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
 DEFAULT_SCENARIOS = ("keep-v1", "reform-v1", "obstacle-v1")
 DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "models")
-DEFAULT_DELAYS = ("none", "default", "1.5margin")
+DEFAULT_DELAYS = ("none", "0.5", "1", "2", "4", "default")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
 REPO = Path(__file__).resolve().parents[2]
@@ -259,6 +259,12 @@ def comm_settings(scenario: str, delays: Sequence[str], losses: Sequence[float],
         for loss in losses:
             cfg = base.with_overrides(**ov, packet_loss=float(loss))
             name = d if d not in ("0", "0.0") else "none"
+            if d.endswith("margin"):  # say what it is in seconds: the effective delay
+                from baselines.scripted.consensus import effective_delay
+
+                name = f"{d}={effective_delay(cfg):.3f}s"
+            elif name not in ("none", "default"):
+                name = f"{float(d.rstrip('s')):g}s"
             name += f"+loss{float(loss):g}" if len(losses) > 1 or loss else ""
             out.append(CommSetting(name, tuple(sorted({**ov, "packet_loss": float(loss)}.items())),
                                    cfg.max_delay, float(loss)))
@@ -473,7 +479,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED,
                     help=f"seeds first..first+S-1 (default {FIRST_SEED}: never a training reset seed)")
     ap.add_argument("--delays", nargs="+", default=None,
-                    help="none | default | <x>margin | seconds (default none default 1.5margin; "
+                    help="none | default | <x>margin | seconds (default none 0.5 1 2 4 default; "
                          "planner mode: default)")
     ap.add_argument("--loss", nargs="+", type=float, default=[0.0], help="packet loss values")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
