@@ -50,10 +50,12 @@ STD_INIT = round(math.exp(-1.5), 3)
 
 
 def ci95(values: Sequence[float]) -> tuple[float, float]:
-    """Mean and 95 % CI half-width (1.96 s / sqrt(n); NaN for fewer than 2 values)."""
-    v = np.asarray(values, float)
-    half = 1.96 * v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else float("nan")
-    return float(v.mean()), float(half)
+    """Mean and 95 % CI half-width (the project's t-based convention,
+    ``baselines.evaluation.stats.mean_ci95``; NaN for fewer than 2 values)."""
+    from baselines.evaluation.stats import mean_ci95
+
+    mean, half, _ = mean_ci95(values)
+    return mean, half
 
 
 def write_curves(rows: list[dict[str, float]], path: Path, title: str,

@@ -25,7 +25,7 @@ def test_summarise_gives_mean_and_95_percent_half_width_of_finite_values():
     """Catches a CI with the wrong formula or NaN (unformed re-form times) leaking in."""
     s = summarise([1.0, 2.0, 3.0, math.nan])
     assert s["mean"] == pytest.approx(2.0) and s["finite"] == 3
-    assert s["ci95"] == pytest.approx(1.96 * 1.0 / math.sqrt(3))
+    assert s["ci95"] == pytest.approx(4.302652729911275 * 1.0 / math.sqrt(3))  # t(0.975, 2)
     empty = summarise([math.nan])
     assert math.isnan(empty["mean"]) and empty["finite"] == 0
 

@@ -24,7 +24,7 @@ def test_learnable_interface_is_the_recipes():
 
 def test_ci95_and_summary():
     mean, half = ci95([1.0, 2.0, 3.0])
-    assert mean == 2.0 and half == pytest.approx(1.96 / math.sqrt(3))
+    assert mean == 2.0 and half == pytest.approx(4.302652729911275 / math.sqrt(3))  # t(0.975, 2)
     assert math.isnan(ci95([1.0])[1])
     rows = [_row(1, 9.0), _row(2, 8.0, episodes=0), _row(3, 7.0), _row(4, 3.0), _row(5, 2.0)]
     s = _summary(rows, k=2)  # the iteration without ended episodes is skipped

@@ -15,8 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
+from baselines.evaluation.stats import mean_ci95
 from baselines.learning.curves import evaluate_deterministic
 
 __all__ = ["compare_with_consensus", "summarise", "main"]
@@ -27,7 +27,7 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     """A saved run (``baselines.learning.train`` directory) against the consensus baseline on ``seeds``:
     the learned policy deterministic at its decision period, consensus on the scenario's
     shipped defaults; both with the same ``max_cycles`` and ``overrides`` (e.g. a delay).
-    Returns per-policy mean and 95 % CI half-width (1.96 s / sqrt(n)) of each metric."""
+    Returns per-policy mean and 95 % CI half-width (``baselines.evaluation.stats``) of each metric."""
     from baselines.scripted.registry import make_policy
     from baselines.scripted.base import run_batched
     from baselines.learning.residual import residual_of
@@ -49,13 +49,11 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
 
 
 def summarise(values: Any) -> dict[str, float]:
-    """Mean and 95 % half-width ``1.96 s / sqrt(n)`` of the finite ``values`` (NaN when fewer
-    than two), and how many were finite."""
-    v = np.asarray(values, float)
-    fin = v[np.isfinite(v)]
-    half = 1.96 * fin.std(ddof=1) / np.sqrt(len(fin)) if len(fin) > 1 else float("nan")
-    return {"mean": float(fin.mean()) if len(fin) else float("nan"), "ci95": float(half),
-            "finite": int(len(fin))}
+    """Mean and 95 % half-width of the finite ``values`` (the t-based convention of
+    :func:`baselines.evaluation.stats.mean_ci95`; NaN when fewer than two), and how many were
+    finite."""
+    mean, half, n = mean_ci95(values)
+    return {"mean": mean, "ci95": half, "finite": n}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -38,6 +38,8 @@ from matplotlib.figure import Figure
 
 from uuv_env.render import plot_trajectories
 
+from baselines.evaluation.stats import mean_ci95
+
 __all__ = ["METRICS", "error_row", "summarize", "table_rows", "to_markdown", "write_csv", "report",
            "write_outputs",
            "planner_report", "write_plots", "has_reform_event", "plot_metrics", "plot_trajectory_grid",
@@ -74,17 +76,9 @@ def error_row(scenario: str, comm: str, max_delay_s: float, loss: float, policy:
 
 
 def summarize(values: np.ndarray) -> tuple[float, float, int]:
-    """Mean, t-based 95 % CI half-width and count of the finite ``values`` (NaN if none)."""
-    from scipy import stats
-
-    x = np.asarray(values, float)
-    x = x[np.isfinite(x)]
-    if x.size == 0:
-        return math.nan, math.nan, 0
-    if x.size == 1:
-        return float(x[0]), math.nan, 1
-    half = stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size)
-    return float(x.mean()), float(half), int(x.size)
+    """Mean, t-based 95 % CI half-width and count of the finite ``values`` (NaN if none): the
+    one convention, :func:`baselines.evaluation.stats.mean_ci95`."""
+    return mean_ci95(values)
 
 
 def table_rows(cells: Sequence[Any]) -> list[dict[str, Any]]:

@@ -4,7 +4,7 @@
 (about 6 minutes on a shared two-core machine; ``--replot`` redraws from the JSON) writes
 ``eval_link.json``, ``eval_link.md`` and ``eval_link.png``: formation error (mean over
 the episode and final), episodes formed, time to re-form and contacts, as means with 95 %
-confidence half-widths (``1.96 s / sqrt(n)``) over the seeds, for
+confidence half-widths (t-based, ``baselines.evaluation.stats``) over the seeds, for
 
 - keep-v1 and reform-v1 (default hull, the v1 information structure): the scripted baseline
   (``baselines.scripted.registry.make_policy("consensus", cfg)``, which switches to
