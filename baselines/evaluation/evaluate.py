@@ -1,8 +1,10 @@
 """Evaluate policies x scenarios x seeds x communication settings on identical episodes.
 
-The default invocation is the main comparison of learned and scripted policies (the v1
-scenarios; consensus and leaders-only pinning, both with IACO reassignment, against the
-shipped models, 20 seeds, three delay settings)::
+The default invocation is the main comparison of learned and scripted policies (the v2
+scenarios; consensus, leaders-only pinning and the predictor, each with IACO reassignment,
+against the shipped models, 10 seeds, no delay, 0.5, 1, 2 and 4 s constant delays and the
+scenario's own link; ``--seeds 20 --loss 0 0.3`` gives the published grid of
+``benchmarks/results/comparison_v2``)::
 
     python -m baselines.evaluation.evaluate            # or: uuv-env evaluate
     python -m baselines.evaluation.evaluate --scenarios keep-v0 reform-v0 \\
@@ -90,8 +92,9 @@ __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "
 
 #: config fields a cell sets on every policy (also on an SB3 model's saved config)
 CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
-DEFAULT_SCENARIOS = ("keep-v1", "reform-v1", "obstacle-v1")
-DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "models")
+DEFAULT_SCENARIOS = ("keep-v2", "reform-v2", "obstacle-v2")
+DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "predictor:iaco", "models")
+DEFAULT_SEEDS = 10
 DEFAULT_DELAYS = ("none", "0.5", "1", "2", "4", "default")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
@@ -475,7 +478,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--learned-planners", nargs="+", default=[], metavar="PLANNER",
                     help="run every learned model once per planner (its slots assigned by it), "
                          "e.g. iaco exact fixed")
-    ap.add_argument("--seeds", type=int, default=None, help="episodes per cell (default 20; planners 10)")
+    ap.add_argument("--seeds", type=int, default=None,
+                    help=f"episodes per cell (default {DEFAULT_SEEDS}; planners 10)")
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED,
                     help=f"seeds first..first+S-1 (default {FIRST_SEED}: never a training reset seed)")
     ap.add_argument("--delays", nargs="+", default=None,
@@ -516,7 +520,7 @@ def main(argv: list[str] | None = None) -> EvalResult:
     planner_mode = args.planners is not None
     planners = (args.planners or list(ALL_PLANNERS)) if planner_mode else []
     scenarios = args.scenarios or (["reform-v1", "obstacle-v1"] if planner_mode else list(DEFAULT_SCENARIOS))
-    count = args.seeds if args.seeds is not None else (10 if planner_mode else 20)
+    count = args.seeds if args.seeds is not None else (10 if planner_mode else DEFAULT_SEEDS)
     seeds = list(range(args.first_seed, args.first_seed + count))
     delays = args.delays or (["default"] if planner_mode else list(DEFAULT_DELAYS))
     policies = [f"consensus:{p}" for p in planners] if planner_mode else args.policies
