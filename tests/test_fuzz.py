@@ -104,6 +104,10 @@ FIELD_STRATEGIES: dict[str, st.SearchStrategy] = {
     "medium_access": _mix(st.sampled_from(["broadcast", "tdma", "slotted_aloha"]), st.text(max_size=3)),
     "message_period": _mix(st.one_of(st.none(), st.sampled_from([0.1, 0.5, 1.0])), FLOATS),
     "sonar_range": _mix(st.one_of(st.none(), st.floats(1.0, 200.0)), FLOATS),
+    "delay_range": _mix(st.one_of(st.none(), st.tuples(st.floats(0.0, 1.0), st.floats(1.0, 4.0))),
+                        st.one_of(st.tuples(FLOATS, FLOATS), st.just((3.0, 1.0)), st.just((1.0,)))),
+    "plan_source": _mix(st.sampled_from(["current", "messages"]), st.text(max_size=3)),
+    "ranging_time": _mix(st.sampled_from(["receive", "send"]), st.text(max_size=3)),
 }
 
 

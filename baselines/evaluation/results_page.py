@@ -31,7 +31,7 @@ from typing import Any
 
 from baselines.evaluation.stats import mean_ci95
 
-__all__ = ["load_records", "cell_rows", "render_page", "DEFAULT_INPUTS", "main"]
+__all__ = ["load_records", "cell_rows", "render_page", "plot_error_vs_delay", "DEFAULT_INPUTS", "main"]
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "benchmarks" / "results"
@@ -91,6 +91,8 @@ def load_records(paths: Iterable[Path]) -> list[dict[str, Any]]:
             head, plus, loss = rec.get("comm", "").partition("+")
             if head in LEGACY_COMM:
                 rec = {**rec, "comm": LEGACY_COMM[head] + plus + loss}
+            elif re.fullmatch(r"[0-9.]+", head):  # a bare number of seconds
+                rec = {**rec, "comm": f"{float(head):g}s" + plus + loss}
             missing = {"scenario", "comm", "policy", "seeds"} - set(rec)
             if missing:
                 raise ValueError(f"{path}: a record lacks {sorted(missing)} (format: "
@@ -163,6 +165,43 @@ def render_page(records: Sequence[dict[str, Any]], header: str = HEADER) -> str:
     return "\n".join(out)
 
 
+def plot_error_vs_delay(records: Sequence[dict[str, Any]], path: Path,
+                        scenarios: Sequence[str] | None = None) -> Path:
+    """Formation error against the constant delay in seconds, one line per policy (solid: no
+    loss, dashed: with loss), one panel per scenario; mean and 95 % half-width. The scenario's
+    own ``default`` link is left out (it is not a number of seconds)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = [r for r in cell_rows(records) if not r["comm"].startswith("default")]
+    scenarios = list(scenarios or sorted({r["scenario"] for r in rows}))
+    fig = Figure(figsize=(4.2 * len(scenarios), 3.4))
+    FigureCanvasAgg(fig)
+    for k, sc in enumerate(scenarios):
+        ax = fig.add_subplot(1, len(scenarios), k + 1)
+        sel = [r for r in rows if r["scenario"] == sc]
+        for n, pol in enumerate(sorted({r["policy"] for r in sel})):
+            color = f"C{n}"
+            for loss, style in ((0.0, "-"), (None, "--")):
+                pts = sorted((_delay_key(r["comm"])[0], r["formation_error_mean"]) for r in sel
+                             if r["policy"] == pol and ((_delay_key(r["comm"])[1] == 0.0) == (loss == 0.0)))
+                if not pts:
+                    continue
+                x = [p[0] for p in pts]
+                y = [p[1][0] for p in pts]
+                e = [p[1][1] if math.isfinite(p[1][1]) else 0.0 for p in pts]
+                ax.errorbar(x, y, yerr=e, ls=style, marker="o", ms=3, capsize=2, lw=1, color=color,
+                            label=pol if loss == 0.0 else None)
+        ax.set(title=sc, xlabel="constant delay (s)", ylabel="formation error, episode mean (m)",
+               yscale="log")
+        ax.grid(True, lw=0.4, alpha=0.4)
+        ax.legend(fontsize=6)
+    fig.suptitle("formation error against delay (solid: no loss; dashed: 30 % loss)", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return Path(path)
+
+
 def _expand(patterns: Sequence[str]) -> list[Path]:
     paths: list[Path] = []
     for pat in patterns:
@@ -183,11 +222,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("inputs", nargs="*", help="JSON record files (default: the published grids "
                     "and benchmarks/results/submitted/*.json)")
     ap.add_argument("--out", default=str(REPO / "docs" / "results.md"), help="'-' prints the page")
+    ap.add_argument("--plot", default=None, help="also draw the error-against-delay figure here (PNG)")
     args = ap.parse_args(argv)
     paths = _expand(args.inputs or DEFAULT_INPUTS)
     if not paths:
         raise SystemExit("results_page: no JSON record files found")
-    page = render_page(load_records(paths))
+    records = load_records(paths)
+    page = render_page(records)
+    if args.plot:
+        plot_error_vs_delay([r for r in records if r["scenario"].endswith("-v2")], Path(args.plot))
     if args.out == "-":
         sys.stdout.write(page + "\n")
     else:

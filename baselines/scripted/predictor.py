@@ -22,8 +22,9 @@ The own slot error is then the mean over the linked leaders of
 minus the carried slot velocity. This is the standard remedy of the literature
 (predictor-based delay compensation for marine vehicle formations: J. Mar. Sci. Eng. 12(9):1533,
 2024, doi:10.3390/jmse12091533; Yukhimets and Filaretov, J. Mar. Sci. Eng. 10(8):1141, 2022,
-doi:10.3390/jmse10081141). On layouts without the broadcast plan (v0, v1) the plan terms drop
-out (the own plan is current) and, with receive-time ranging, so does the odometry.
+doi:10.3390/jmse10081141). On layouts without the broadcast plan (v1) the plan terms drop
+out (the own plan is current) and, with receive-time ranging, so does the odometry; without the
+design field (v0, where every vehicle observes its own slot error) it is leaders-only pinning.
 """
 
 from __future__ import annotations
@@ -142,10 +143,10 @@ class PredictorPinning(SlowLinkConsensus):
                        nb_position=nb_position)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        if not self.layout.slot_offset:  # v0: every vehicle observes its own slot error now
+            return super().act_batch(obs)
         w = decode_world(obs, self.layout, self.config.obs_frame,
                          ground=self.config.current_model == "relative")
-        if w.nb_slot_offset is None:
-            raise ValueError("PredictorPinning needs the slot_offset field (EnvConfig.obs_slot_offset)")
         w = replace(w, nb_pinned=self._fresh_leaders(w))
         w = self.reconstruct(w)
         w = replace(w, pinned=np.ones_like(w.pinned))  # every vehicle tracks its own estimate
