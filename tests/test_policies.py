@@ -132,7 +132,8 @@ def test_make_policy_builds_every_named_baseline_for_the_pettingzoo_env():
             obs, *_ = env.step(acts)
         if name != "random":
             assert pol.avoidance is not None
-            assert pol.variant == ("current" if name in ("consensus-current", "pinning", "predictor") else "delayed")
+            current = ("consensus-current", "pinning", "predictor")
+            assert pol.variant == ("current" if name in current else "delayed")
     a, b = make_policy("random", env), make_policy("random", env)
     a.reset(3)
     b.reset(3)
