@@ -8,6 +8,10 @@
 - ``evaluate`` and ``train`` forward their arguments to ``baselines.evaluation.evaluate`` and
   ``baselines.learning.train`` (``uuv-env evaluate --help`` shows theirs); both need the ``rl`` extra.
 
+An expected error (a bad value, an unknown name, a missing file or extra) ends any subcommand
+with one line on stderr and exit status 2; ``--debug`` shows its traceback
+(``baselines/learning/command_line.py``).
+
 The CLI lives in ``baselines`` because it uses the baselines; ``uuv_env`` never imports
 ``baselines``.
 """
@@ -16,7 +20,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -27,6 +30,7 @@ from uuv_env import list_scenarios, make_env
 from uuv_env.env import UUVFormationEnv
 from uuv_env.extras import require_rl
 
+from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["main", "demo", "build_parser", "FORWARDED"]
@@ -151,6 +155,7 @@ def build_parser() -> argparse.ArgumentParser:
     """The ``uuv-env`` parser; its ``--help`` lists every subcommand."""
     parser = argparse.ArgumentParser(prog="uuv-env", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_debug_argument(parser)
     sub = parser.add_subparsers(dest="command", metavar="{demo,scenarios,evaluate,train}")
     d = sub.add_parser("demo", help="roll out one episode and plot it (the default)")
     d.add_argument("--scenario", default=None, choices=list_scenarios(),
@@ -163,7 +168,8 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--max-cycles", type=int, default=None)
     d.add_argument("--out", default="out")
     add_threads_argument(d)
-    sub.add_parser("scenarios", help="list the registered scenarios")
+    add_debug_argument(d)
+    add_debug_argument(sub.add_parser("scenarios", help="list the registered scenarios"))
     for name, (module, text) in FORWARDED.items():
         sub.add_parser(name, help=f"{text} ({module}); needs the rl extra", add_help=False)
     return parser
@@ -177,11 +183,22 @@ def forward(command: str, argv: list[str]) -> int:
     return result if isinstance(result, int) else 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``uuv-env`` console script."""
-    argv = list(sys.argv[1:] if argv is None else argv)
+def _normalise(argv: list[str]) -> list[str]:
+    """``argv`` with the implied ``demo`` subcommand spelled out."""
     if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
-        argv = ["demo", *argv]
+        return ["demo", *argv]
+    return argv
+
+
+def _prog(argv: list[str]) -> str:
+    """``uuv-env SUBCOMMAND`` for error messages (``uuv-env`` before a subcommand is known)."""
+    argv = _normalise(argv)
+    known = ("demo", "scenarios", *FORWARDED)
+    return f"uuv-env {argv[0]}" if argv[0] in known else "uuv-env"
+
+
+def _dispatch(argv: list[str]) -> int:
+    argv = _normalise(argv)
     if argv[0] in FORWARDED:
         return forward(argv[0], argv[1:])
     args = build_parser().parse_args(argv)
@@ -189,6 +206,12 @@ def main(argv: list[str] | None = None) -> int:
         print("\n".join(list_scenarios()))
         return 0
     return demo(args)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``uuv-env`` console script; returns the exit status (2 after a user
+    error, printed as one line; ``--debug`` raises it with its traceback instead)."""
+    return run_command(_dispatch, argv, _prog)
 
 
 if __name__ == "__main__":

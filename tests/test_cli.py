@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+import os
+import re
 import sys
+from pathlib import Path
 
 import pytest
 
 from baselines import cli
+
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_help_lists_every_subcommand(capsys):
@@ -47,20 +52,100 @@ def test_demo_with_a_trained_model_uses_its_config(tmp_path, capsys):
     assert (tmp_path / "demo_keep-v0_keep-v0.png").is_file()
 
 
-def test_unknown_policy_names_the_registered_ones(tmp_path):
+def test_unknown_policy_names_the_registered_ones(tmp_path, capsys):
     """Catches a typo'd policy treated as a missing file without saying what is registered."""
-    with pytest.raises(ValueError, match="consensus.*random"):
-        cli.main(["demo", "--policy", str(tmp_path / "no-such-model"), "--out", str(tmp_path)])
+    assert cli.main(["demo", "--policy", str(tmp_path / "no-such-model"), "--out", str(tmp_path)]) == 2
+    assert re.search("consensus.*random", capsys.readouterr().err)
+
+
+def _one_error_line(capsys, prog: str) -> str:
+    """The single stderr line of a failed command, after checking it is one line from ``prog``."""
+    err = capsys.readouterr().err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: error: "), err
+    return lines[0]
+
+
+USER_ERRORS = [
+    (["demo", "--policy", "no-such-policy"], "uuv-env demo", "neither a registered policy"),
+    (["--max-cycles", "0"], "uuv-env demo", "max_cycles=0"),
+    (["evaluate", "--scenarios", "nope-v1", "--seeds", "1"], "uuv-env evaluate", "unknown scenario 'nope-v1'"),
+    (["evaluate", "--set", "no_such_key=1"], "uuv-env evaluate", "unknown config key"),
+    (["evaluate", "--policies", "no/such/dir"], "uuv-env evaluate", "policy 'no/such/dir'"),
+    (["train"], "uuv-env train", "--out is required"),
+    (["train", "--resume", "no/such/run"], "uuv-env train", "not a directory"),
+    (["train", "--out", "x", "--set", "bad"], "uuv-env train", "expected key=value"),
+]
+
+
+@pytest.mark.parametrize("argv, prog, message", USER_ERRORS, ids=[" ".join(a) for a, _, _ in USER_ERRORS])
+def test_user_errors_are_one_line_with_exit_status_2(argv, prog, message, capsys, tmp_path, monkeypatch):
+    """Catches a 13-31-line traceback around a clear message (a bad value, an unknown registry
+    name or config key, a missing file or run) instead of one line on stderr and status 2."""
+    if argv[0] in ("evaluate", "train"):
+        pytest.importorskip("stable_baselines3")
+    monkeypatch.chdir(tmp_path)  # nothing a failing command writes lands in the checkout
+    assert cli.main(argv) == 2
+    assert message in _one_error_line(capsys, prog)
+    assert not (tmp_path / "x").exists() or not any((tmp_path / "x").iterdir())
+
+
+def test_debug_shows_the_traceback_of_a_user_error(tmp_path):
+    """Catches --debug swallowed by the one-line report (or passed on as an unknown argument),
+    wherever it stands on the command line."""
+    for argv in (["--debug", "demo", "--policy", "nope"], ["demo", "--policy", "nope", "--debug"]):
+        with pytest.raises(ValueError, match="neither a registered policy"):
+            cli.main([*argv, "--out", str(tmp_path)])
+
+
+def test_a_bug_keeps_its_traceback(monkeypatch):
+    """Catches the one-line report hiding real bugs: an unexpected exception type propagates."""
+    def broken(args):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(cli, "demo", broken)
+    with pytest.raises(RuntimeError, match="a bug"):
+        cli.main(["demo"])
+
+
+def test_help_lists_debug(capsys):
+    """Catches --debug missing from the help of uuv-env and its subcommands."""
+    for argv in (["--help"], ["demo", "--help"], ["evaluate", "--help"], ["train", "--help"]):
+        if argv[0] in ("evaluate", "train"):
+            pytest.importorskip("stable_baselines3")
+        with pytest.raises(SystemExit):
+            cli.main(argv)
+        assert "--debug" in capsys.readouterr().out, argv
+
+
+@pytest.mark.parametrize("module", ["baselines.evaluation.evaluate", "baselines.learning.train",
+                                    "baselines.cli"])
+def test_module_entry_points_report_one_line(module, tmp_path):
+    """Catches ``python -m baselines.evaluation.evaluate`` / ``baselines.learning.train`` (the
+    commands the docs quote) still printing a traceback for a user error."""
+    import subprocess
+
+    pytest.importorskip("stable_baselines3")
+    argv = ["--scenarios", "nope-v1"] if module.endswith("evaluate") else ["--scenario", "nope-v1"]
+    if module == "baselines.cli":
+        argv = ["evaluate", *argv]
+    done = subprocess.run([sys.executable, "-m", module, *argv, "--out", str(tmp_path / "o")],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=300,
+                          env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert done.returncode == 2, done.stderr
+    assert done.stderr.strip().count("\n") == 0 and "unknown scenario 'nope-v1'" in done.stderr
 
 
 @pytest.mark.parametrize("argv", [["evaluate", "--seeds", "1"], ["train", "--out", "x"]])
-def test_missing_rl_extra_gives_the_install_hint(monkeypatch, argv):
-    """Catches a bare ModuleNotFoundError when SB3 / torch are not installed."""
-    from uuv_env.extras import MissingExtraError
-
+def test_missing_rl_extra_gives_the_install_hint(monkeypatch, argv, capsys):
+    """Catches a bare ModuleNotFoundError when SB3 / torch are not installed, and a hint without
+    the torch pin that the README's install uses (an unpinned torch pulls a CUDA build)."""
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
-    with pytest.raises(MissingExtraError, match=r"install the rl extra: pip install -e '\.\[rl\]'"):
-        cli.main(argv)
+    assert cli.main(argv) == 2
+    line = _one_error_line(capsys, f"uuv-env {argv[0]}")
+    assert 'pip install torch==2.13.0 && pip install -e ".[rl]"' in line
+    readme = (ROOT / "README.md").read_text()
+    assert "pip install torch==2.13.0 && pip install -e \".[rl" in readme
 
 
 def test_make_vec_env_without_rl_extra_gives_the_install_hint(monkeypatch):

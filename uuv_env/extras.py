@@ -15,7 +15,10 @@ __all__ = ["RL_MODULES", "MissingExtraError", "require_rl"]
 RL_MODULES: tuple[str, ...] = ("torch", "stable_baselines3")
 """Modules of the ``rl`` extra that the SB3 paths import."""
 
-INSTALL_HINT = "install the rl extra: pip install -e '.[rl]'"
+#: The README's install of the extra: the CPU torch first, pinned (an unpinned torch pulls a
+#: multi-gigabyte CUDA build), then the extra, from the project's checkout.
+INSTALL_HINT = ("install the rl extra from the uuv-env checkout: "
+                'pip install torch==2.13.0 && pip install -e ".[rl]"')
 
 
 class MissingExtraError(ImportError):

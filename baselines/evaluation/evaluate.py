@@ -81,6 +81,7 @@ from baselines.scripted.consensus import constant_delay_for
 from baselines.evaluation.plots import METRICS, error_row, planner_report, report, table_rows, write_outputs
 from baselines.scripted.base import BatchPolicy, RandomPolicy, run_batched
 from baselines.learning.sb3_policy import SB3Policy, find_models, learning_budget, load_model, sb3_label
+from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "SB3Policy",
@@ -487,6 +488,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
     add_threads_argument(ap)
+    add_debug_argument(ap)
     return ap
 
 
@@ -532,4 +534,4 @@ def main(argv: list[str] | None = None) -> EvalResult:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_command(main, None, "python -m baselines.evaluation.evaluate"))

@@ -76,6 +76,7 @@ from baselines.learning.model_io import (is_legacy_folder, is_model_folder, load
                                          save_model_folder, untrusted)
 from baselines.learning.run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
 from baselines.learning.run_files import RunFileError, atomic_write_json, safe_dir, verify_manifest
+from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["train", "load_trained", "config_to_dict", "config_from_dict", "parse_overrides",
@@ -293,7 +294,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
     metrics = _episode_metrics_callback(echo=print_metrics)
     if progress_bar and not _has_progress_bar_deps():
         warnings.warn("progress bar disabled: SB3's progress bar needs tqdm and rich "
-                      "(pip install 'uuv-env[rl]')")
+                      '(the rl extra; torch is installed: pip install -e ".[rl]")')
         progress_bar = False
     warnings.filterwarnings("ignore", message="rich is experimental")  # SB3's tqdm.rich bar
     with StopOnSignal() as stop:
@@ -444,6 +445,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--" + name.replace("_", "-"), type=float, default=None)
     p.add_argument("--net-arch", type=str, default=None, help="hidden sizes, e.g. 64,64")
     add_recipe_arguments(p)
+    add_debug_argument(p)
     return p
 
 
@@ -498,4 +500,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_command(main, None, "python -m baselines.learning.train"))
