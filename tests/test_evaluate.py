@@ -167,16 +167,27 @@ def test_reset_planner_shares_the_reset_plan():
     assert not np.allclose(slots("fixed", None), exact)
 
 
-def test_cli_forwards_evaluate(tmp_path):
+def test_cli_forwards_evaluate(tmp_path, capsys):
     """Catches a broken ``uuv-env evaluate`` entry point (not forwarded to baselines.evaluation.evaluate,
-    or a non-integer exit status from the returned results)."""
+    or a non-integer exit status from the returned results), a printed table wider than 120
+    columns, and reform metrics printed for a scenario that never re-forms."""
     from baselines.cli import main as cli_main
 
     out = tmp_path / "cli"
-    assert cli_main(["evaluate", "--scenarios", "keep-v0", "--policies", "random", "--seeds", "1",
-                     "--delays", "none", "--set", "max_cycles=5", "--out", str(out),
-                     "--no-plots", "--no-progress"]) == 0
-    assert (out / "results.csv").is_file()
+    assert cli_main(["evaluate", "--scenarios", "keep-v0", "reform-v0", "--policies", "random",
+                     "consensus", "--seeds", "2", "--delays", "none", "1.5margin", "--set",
+                     "max_cycles=60", "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    with open(out / "results.csv") as f:  # the CSV keeps the value: consensus forms in 6 s
+        csv_rows = [r for r in csv.DictReader(f) if r["scenario"] == "keep-v0"]
+    assert any(math.isfinite(float(r["reform_path_length_mean"])) for r in csv_rows)
+    printed = capsys.readouterr().out
+    assert max(len(line) for line in printed.splitlines()) <= 120
+    keep, reform = printed.split("\nreform-v0")
+    rows = [line.split() for line in keep.splitlines() if line.startswith(("none ", "1.5margin "))]
+    assert len(rows) == 4 and all(r[-3:-1] == ["-", "-"] for r in rows)
+    assert str(out / "results.md") in printed and "formation error, mean (m)" not in printed
+    md = (out / "results.md").read_text()
+    assert "reform path, world (m)" in md and "control effort" in md
 
 
 def test_consensus_is_the_scripted_baseline_everywhere():

@@ -40,7 +40,9 @@ delays up to control periods.
 
 **Metrics** per episode: ``METRICS``, defined in :mod:`baselines.evaluation.plots` (formation error,
 reform path length and time, collisions, separation, control effort, planned cost); table:
-mean and t-based 95 % CI per (scenario, comm, policy), CSV and markdown.
+mean and t-based 95 % CI per (scenario, comm, policy), CSV and markdown with every metric; the
+printed table has the headline metrics and fits 120 columns; both tables show ``-`` for the
+reform metrics of a scenario without a reform event (``plots.applies``).
 
 **Planner mode** (in the simulator): ``--planners exact iaco ...`` runs
 ``consensus:<planner>`` for each (default reform-v1 and obstacle-v1, 10 seeds, default comm,
@@ -78,7 +80,8 @@ from uuv_env.planning import make_planner
 from uuv_env.scenarios import get_scenario
 
 from baselines.scripted.consensus import constant_delay_for
-from baselines.evaluation.plots import METRICS, error_row, planner_report, report, table_rows, write_outputs
+from baselines.evaluation.plots import (METRICS, error_row, has_reform_event, planner_report, terminal_report,
+                                       table_rows, write_outputs)
 from baselines.scripted.base import BatchPolicy, RandomPolicy, run_batched
 from baselines.learning.sb3_policy import SB3Policy, find_models, learning_budget, load_model, sb3_label
 from baselines.learning.command_line import add_debug_argument, run_command
@@ -367,8 +370,7 @@ def _progress(items: list, enabled: bool):
 
 
 def _plans(scenario: str) -> bool:
-    sc = get_scenario(scenario)
-    return bool(sc.plan_at_reset or sc.reform_times)
+    return has_reform_event(scenario)
 
 
 def with_learned_planners(specs: Sequence[PolicySpec], planners: Sequence[str]) -> list[PolicySpec]:
@@ -527,9 +529,11 @@ def main(argv: list[str] | None = None) -> EvalResult:
                           *(sys.argv[1:] if argv is None else argv)])
         stem = args.planner_out or out / "eval_planners"
         res.files += planner_report(res, stem, seeds, cmd, overrides["max_cycles"])
-    print(report(res.rows, res.notes, seeds))
+    full = next((p for p in res.files if p.name == "results.md"), None)
+    print(terminal_report(res.rows, res.notes, seeds, full=full))
+    folders = ", ".join(dict.fromkeys(str(p.parent) for p in res.files)) or "nothing"
     print(f"\n{len(res.cells)} cells x {len(seeds)} seeds in {res.wall_s:.1f} s; wrote "
-          + ", ".join(str(p) for p in res.files))
+          f"{len(res.files)} files to {folders}")
     return res
 
 

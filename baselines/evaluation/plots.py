@@ -11,6 +11,9 @@ knew).
 
 Statistics: mean and t-based 95 % confidence interval of the finite per-episode values
 (:func:`summarize`); one table row per (scenario, comm setting, policy) (:func:`table_rows`).
+Tables: ``results.md`` has every metric (:func:`report`); the printed table (:func:`terminal_report`)
+has the headline ones and fits 120 columns. Both show ``-`` where a metric does not apply (the
+reform metrics in a scenario without a reform event, :func:`applies`); the CSV keeps every value.
 
 Plots (matplotlib Agg on private figures; pyplot is never used), per scenario:
 
@@ -39,7 +42,7 @@ from matplotlib.figure import Figure
 from uuv_env.render import plot_trajectories
 
 __all__ = ["METRICS", "error_row", "summarize", "table_rows", "to_markdown", "write_csv", "report",
-           "write_outputs",
+           "applies", "compact_table", "terminal_report", "write_outputs",
            "planner_report", "write_plots", "has_reform_event", "plot_metrics", "plot_trajectory_grid",
            "plot_error_over_time",
            "plot_metrics_vs_delay"]
@@ -103,9 +106,20 @@ def table_rows(cells: Sequence[Any]) -> list[dict[str, Any]]:
     return rows
 
 
+#: metrics measured from a reform trigger: they apply only where the scenario has a reform event
+REFORM_METRICS = ("reform_path_length", "reform_path_length_rel", "reform_time")
+
+
+def applies(row: dict[str, Any], key: str) -> bool:
+    """Whether metric ``key`` means anything in ``row``'s scenario: the reform metrics only in
+    a scenario with a reform event (:func:`has_reform_event`; keep-v1 never re-forms, and its
+    "reform path" would be the path sailed until the error first settled)."""
+    return key not in REFORM_METRICS or has_reform_event(row["scenario"])
+
+
 def _cell(row: dict[str, Any], key: str) -> str:
     m, h, n = row[f"{key}_mean"], row[f"{key}_ci95"], row[f"{key}_n"]
-    if n == 0:
+    if n == 0 or not applies(row, key):
         return "-"
     digits = 2 if abs(m) < 100 else 1
     txt = f"{m:.{digits}f}" + (f" ± {h:.{digits}f}" if math.isfinite(h) else "")
@@ -137,10 +151,101 @@ def write_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
 
 
 def report(rows: Sequence[dict[str, Any]], notes: Sequence[str], seeds: Sequence[int]) -> str:
-    """The printed / ``results.md`` report: a header line, the table, the notes."""
+    """The ``results.md`` report: a header line, the table of every metric, the notes."""
     text = (f"Mean ± 95 % CI (t) over {len(seeds)} seeds ({seeds[0]}..{seeds[-1]}); "
-            "(k/n): episodes with a finite value (reform metrics need a formed end).\n\n")
+            "(k/n): episodes with a finite value (reform metrics need a formed end); -: no value, "
+            "or a metric that does not apply (the reform metrics where the scenario has no reform "
+            "event).\n\n")
     return text + to_markdown(rows) + "".join(f"\n\nNote: {n}" for n in notes)
+
+
+#: The printed table's columns: (title, metric, with the 95 % CI).
+COMPACT_COLUMNS: tuple[tuple[str, str, bool], ...] = (
+    ("error (m)", "formation_error_mean", True), ("final (m)", "formation_error_final", False),
+    ("formed", "formed", False), ("path (m)", "reform_path_length", True),
+    ("time (s)", "reform_time", True), ("coll.", "collisions", False))
+
+COMPACT_LEGEND = ("error: episode-mean formation error; final: at the end; formed: episodes formed at the "
+                  "end; path, time: reform path (world) and time to re-form, over the formed episodes; "
+                  "coll.: collisions per episode; -: does not apply or no value.")
+
+
+def _number(value: float, ci: float | None = None) -> str:
+    """``value`` (and `` ± ci``) with 2 decimals below 10, 1 below 100, none above."""
+    digits = 2 if abs(value) < 10 else 1 if abs(value) < 100 else 0
+    text = f"{value:.{digits}f}"
+    return text + (f" ± {ci:.{digits}f}" if ci is not None and math.isfinite(ci) else "")
+
+
+def _compact_cell(row: dict[str, Any], key: str, ci: bool) -> str:
+    m, h, n = row[f"{key}_mean"], row[f"{key}_ci95"], row[f"{key}_n"]
+    if n == 0 or not applies(row, key) or not math.isfinite(m):
+        return "-"
+    if key == "formed":
+        return f"{round(m * n)}/{row['episodes']}"
+    return _number(m, h if ci else None)
+
+
+def _elide(text: str, width: int) -> str:
+    """``text`` shortened to ``width`` characters by an ellipsis in the middle."""
+    if len(text) <= width:
+        return text
+    tail = (width - 1) * 2 // 3
+    return text[:width - 1 - tail] + "…" + text[len(text) - tail:]
+
+
+def compact_table(rows: Sequence[dict[str, Any]], width: int = 120) -> str:
+    """The headline metrics (:data:`COMPACT_COLUMNS`) as plain text, one block per scenario,
+    at most ``width`` columns wide: a policy label too long for the rest is shortened in the
+    middle (``results.md`` has it whole). A row whose policy failed says so in the first column."""
+    titles = ["comm", "policy"] + [t for t, _, _ in COMPACT_COLUMNS]
+    body = {}
+    for i, r in enumerate(rows):
+        cells = [_compact_cell(r, key, ci) for _, key, ci in COMPACT_COLUMNS]
+        if r.get("error"):
+            cells[0] = "failed"
+        body[i] = [r["comm"], r["policy"], *cells]
+    widths = [max([len(t)] + [len(c[k]) for c in body.values()]) for k, t in enumerate(titles)]
+    gap = 2
+    spare = width - (sum(widths) + gap * (len(widths) - 1))
+    if spare < 0:
+        widths[1] = max(len(titles[1]), widths[1] + spare, 12)
+    right = [False, False] + [True] * len(COMPACT_COLUMNS)
+
+    def line(cells: Sequence[str]) -> str:
+        out = [(c.rjust(w) if r else c.ljust(w)) for c, w, r in zip(cells, widths, right)]
+        return (" " * gap).join(out).rstrip()
+
+    lines: list[str] = []
+    for sc in dict.fromkeys(r["scenario"] for r in rows):
+        if lines:
+            lines.append("")
+        note = "" if has_reform_event(sc) else " (no reform event: no reform path or time)"
+        lines += [sc + note, line(titles), line(["-" * w for w in widths])]
+        for i, r in enumerate(rows):
+            if r["scenario"] == sc:
+                cells = list(body[i])
+                cells[1] = _elide(cells[1], widths[1])
+                lines.append(line(cells))
+    return "\n".join(lines)
+
+
+def terminal_report(rows: Sequence[dict[str, Any]], notes: Sequence[str], seeds: Sequence[int],
+                 width: int = 120, full: Path | None = None) -> str:
+    """The report printed by ``baselines.evaluation.evaluate``: a header, :func:`compact_table`,
+    its legend and the notes, every line at most ``width`` columns (``full``: the file with
+    the wide table of every metric, named in the header)."""
+    import textwrap
+
+    def wrap(text: str) -> str:
+        return textwrap.fill(text, width, subsequent_indent="  ", break_on_hyphens=False,
+                             break_long_words=False)
+
+    head = f"Mean ± 95 % CI (t) over {len(seeds)} seeds ({seeds[0]}..{seeds[-1]})"
+    head += f"; every metric: {full}." if full is not None else "."
+    parts = [wrap(head), "", compact_table(rows, width), "", wrap(COMPACT_LEGEND)]
+    parts += [wrap(f"Note: {n}") for n in notes]
+    return "\n".join(parts)
 
 
 def write_outputs(cells: Sequence[Any], rows: Sequence[dict[str, Any]], notes: Sequence[str],
@@ -292,12 +397,13 @@ def plot_metrics_vs_delay(rows: Sequence[dict[str, Any]], path: Path,
 
 
 def has_reform_event(scenario: str) -> bool:
-    """Whether ``scenario`` (re)assigns slots at all: a plan at reset or a reform time. A
-    scenario without one (keep-v0) has no reform to measure, so it gets no "reform" panels."""
+    """Whether ``scenario`` (re)assigns slots at all: a plan at reset, a reform time or a reform
+    event (:class:`uuv_env.scenarios.Event`). A scenario without one (keep-v0, keep-v1) has no
+    reform to measure, so it gets no "reform" panels and ``-`` for the reform metrics."""
     from uuv_env.scenarios import get_scenario
 
     sc = get_scenario(scenario)
-    return bool(sc.plan_at_reset or sc.reform_times)
+    return bool(sc.plan_at_reset or sc.reform_times or sc.events)
 
 
 def plot_metrics(scenario: str) -> dict[str, str]:
