@@ -2,7 +2,7 @@
 
 Run (both parts, 10 seeds, every delay x loss pair)::
 
-    .venv/bin/python -m baselines.experiments.evaluate_consensus --seeds 10 --pinned both --grid full \
+    python -m baselines.experiments.evaluate_consensus --seeds 10 --pinned both --grid full \
         --out benchmarks/results/eval_consensus.json
 
 Every cell is one batched ``Core`` with B = number of seeds (``baselines.scripted.base.run_batched``).
@@ -16,26 +16,8 @@ rounds a delay up to whole control periods (0.1 s), so the realised delay is als
 ``--grid full`` runs every pair. ``--pinned leader`` (or ``both``) repeats the sweep with only
 vehicle 0 pinned, where the formation is held by the delayed links.
 
-How the gains were tuned (``ConsensusPolicy.TUNED``): the paper's unit weights give
-``lambda_max(L + B) = N + 1 = 10`` on the complete graph with every vehicle pinned (the
-scenario default), tau* = 0.135 s, and feedback far beyond what the default vehicle can
-produce: its yaw authority is small (25 N m) and it is directionally unstable (the Munk moment
-``(m1 - m2) u v`` grows with sway), so saturating the torque loses the heading and the
-formation diverges even without delay. A first sweep (coupling {0.03 ... 0.3}, pinning
-{0.5, 1}, gamma {1, 1.5, 2}, body-frame feedback limits {0.1-0.2 along, 0.03-0.1 across}
-m/s^2, keep-v0 and obstacle-v0) chose the limits (0.15, 0.06): wider across-track limits lose
-an outer vehicle's heading under delay. With the exact hand-point coupling (neighbours'
-hand points from the broadcast heading and yaw rate) a second sweep on keep-v0, seeds 0-9,
-constant delays 0 / 0.2 / 0.4 / 0.7 / 1.0 s, both variants, over gamma {0.7, 1, 1.5, 2, 2.5}
-x coupling {0.05, 0.1, 0.2} x pinning {0.5, 0.75, 1} (and the across limit 0.08 again: 2-5x
-worse under delay) moved gamma from 1 to 1.5 (coupling 0.05, pinning 0.5). Mean episode error,
-delayed variant, at 0 / 0.7 / 1.0 s: 0.123 / 0.239 / 0.391 m -> 0.118 / 0.164 / 0.246 m;
-current variant 0.124 -> 0.119 m; checked on held-out seeds 10-29 (0.125 / 0.251 / 0.370 ->
-0.121 / 0.163 / 0.248 m) and on obstacle-v0 (34 seeds, no collision, all re-formed). The
-smaller tau* of gamma 1.5 (0.50 s vs 0.66 s) is more than paid back by the damping: the
-delay factors of the table below are relative to the tuned tau*, so compare seconds.
-Coupling above 0.05 only hurts here, since every vehicle is pinned and the formation error is
-the absolute slot error.
+The sweeps that chose ``ConsensusPolicy.TUNED`` with this module, and their figures, are in
+``docs/experiments.md`` ("Consensus gains on the default vehicle").
 
 **obstacle-v0** (defaults, scripted policy = tuned consensus + ``ObstacleAvoidance``):
 collisions, whether the formation is formed at the end, ``reform_time`` from the env's reform
@@ -67,9 +49,7 @@ LOSSES = (0.0, 0.1, 0.3, 0.5)
 
 
 #: Gains for the leader-only pinning sweep (``--pinned leader``): there the formation is held
-#: by the links. Swept on keep-v0 (seeds 0-9, delays 0-1 s, gamma {0.7, 1, 1.5} x coupling
-#: {0.1, 0.2, 0.4} x pinning {1, 2}); held-out seeds 10-29, delayed variant at 0 / 0.4 / 0.7 s:
-#: 0.208 / 0.283 / 0.497 m (previous coupling 0.2, pinning 1) -> 0.180 / 0.224 / 0.359 m.
+#: by the links (how they were chosen: docs/experiments.md).
 LEADER_GAINS = dict(gamma=1.0, coupling=0.1, pinning_gain=2.0)
 
 

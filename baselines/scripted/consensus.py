@@ -285,18 +285,17 @@ class ConsensusPolicy(BatchPolicy):
         self._hist: np.ndarray | None = None  # (H, B, N, 4) own hand error and rate, world
         self._step: np.ndarray | None = None  # (B,) steps seen in the current episode
 
-    #: Gains tuned for keep-v0 / obstacle-v0 on the default vehicle (see the module docstring of
-    #: baselines/experiments/evaluate_consensus.py for the sweeps): weak coupling, moderate pinning, strong
-    #: damping, and a feedback saturation inside the actuators' reach (yaw authority is small).
+    #: Gains tuned for keep-v0 / obstacle-v0 on the default vehicle (the sweeps: docs/experiments.md):
+    #: weak coupling, moderate pinning, strong damping, and a feedback saturation inside the
+    #: actuators' reach (yaw authority is small).
     TUNED = dict(gamma=1.5, coupling=0.05, pinning_gain=0.5, accel_limit=(0.15, 0.06),
                  min_speed=0.5, envelope=(0.3, 0.12))
 
     #: Gains for leaders-only information (``reference_access="pinned"``, the v1 scenarios):
     #: only three vehicles are pinned, so the followers need a stronger coupling, and each
     #: link's error difference is saturated at 2 m so that one vehicle far from its slot (a
-    #: scattered start, a re-formation) cannot drag its neighbours along. Chosen from a sweep on
-    #: keep-v1, reform-v1 and obstacle-v1 (10 seeds each; coupling 0.03-0.3, link limit 1-4 m,
-    #: pinning 0.5-1): the linear coupling at 0.15 collided in 10 of 10 reform-v1 episodes.
+    #: scattered start, a re-formation) cannot drag its neighbours along (the sweep:
+    #: docs/experiments.md).
     TUNED_PINNED = dict(TUNED, coupling=0.15, link_limit=2.0)
 
     @classmethod

@@ -15,10 +15,8 @@ the natural interface:
   limit. A positive rudder angle turns the vehicle to port (``psi`` grows): with the rudder aft
   (``x_r < 0``) its side force ``-0.5 rho U^2 2 A CL delta`` gives a positive yaw moment.
 
-The course gains (4 rad/rad, 3 s) came from a short sweep of the scripted baseline on keep-v1
-with the finned vehicle (seeds 0-2): course gains of 1 left a 2.0-2.9 m final formation error
-after the turns, 4 and 3 left 0.7-1.1 m (the default hull with its torque input: 0.18-0.22 m).
-They are a course-keeping autopilot, not an optimum.
+The course gains (4 rad/rad, 3 s) are a course-keeping autopilot, not an optimum; the sweep that
+chose them is in ``docs/experiments.md`` ("The finned vehicle's course autopilot").
 """
 
 from __future__ import annotations

@@ -18,19 +18,11 @@ while slots move at constant velocity). :class:`SlowLinkConsensus` therefore
   slot velocity: **dead reckoning** between updates (its own error rate is measured);
 - saturates the tracked error in an ellipse, ``approach_error_along`` (3 m) along the slot's
   track and ``approach_error`` (2.5 m) across it, so a vehicle closes on its slot at no more than
-  0.67 m/s along the track and 0.56 m/s across it, relative to the formation: without it,
-  vehicles 20-30 m from a new slot ran at the 2.5 m/s speed limit past others whose positions
-  they had not heard for 20 s; with 2.5 m both ways the vehicle given the head of the single file
-  (24 m ahead of the reference) reached it only in the gap and passed the vehicle next to it
-  there;
-- passes obstacles on the side of its slot (``ObstacleAvoidance(side="slot")``): a vehicle still
-  re-ordering when the sonar first shows an obstacle otherwise commits to the side it happens
-  to be on and sails round the outside of it, 30 m from its slot;
-- keeps the separation field, fed only with messages at most ``separation_age`` seconds old (a
-  30 s old position predicted with the velocity of its send time puts phantom vehicles in the
-  way: on obstacle-real-v1 with the default hull that gave 5-9 m formation errors in the column
-  instead of 0.2-2 m; carrying each message to now in the moving formation instead gave more
-  contacts, 5-7 in 20 episodes, than ignoring old ones).
+  0.67 m/s along the track and 0.56 m/s across it, relative to the formation;
+- passes obstacles on the side of its slot (``ObstacleAvoidance(side="slot")``), so a vehicle
+  still re-ordering when the sonar first shows an obstacle does not sail round its far side;
+- keeps the separation field, fed only with messages at most ``separation_age`` seconds old (an
+  old position predicted with the velocity of its send time puts phantom vehicles in the way).
 
 Delay against margin: the tuned gains' consensus margin is 0.34 s (leaders pinned), the TDMA
 frame 34.2 s, and the env's effective delay (``baselines.scripted.consensus.effective_delay``: the age
@@ -38,16 +30,9 @@ at delivery, 4.8 s, plus half a period) 4.85 s, so no gain makes the coupled law
 pinning law has no delayed term in its loop: the own state is current, and the estimate of the
 own error from a leader's message is exact in straight motion whatever the age.
 
-Measured on obstacle-real-v1 (``python -m baselines.experiments.evaluate_link``;
-``tests/test_realism_baseline.py`` runs seeds 0-5): seeds 0-19 and 10000-10019 40/40 formed, no
-contact, the final re-formation in 46 s on average; on seeds 20-59 40/40 formed and 2 contacts (the
-leader and the vehicle next to it in the file, passing each other before the gap while one of them
-still waits for a leader message sent after the column event). With the round 2.5 m saturation (and
-the leader's plan of ``uuv_env/events.py`` placing unheard vehicles at their slots) 2 contacts on
-seeds 0-19 and 10000-10019, 5 on seeds 20-59; before the unheard vehicles were placed at their slots
-4 on seeds 0-19 and 10000-10019 (a pair crossing while the single file forms, a vehicle passing the
-leader in the gap). Before (no saturation, vehicle-side avoidance, and the leader's reform picture
-read in today's formation frame: ``uuv_env/events.py``) 0 of 3 formed with 15 contacts.
+Why these options, and how each version of the baseline fared on obstacle-real-v1 (``python -m
+baselines.experiments.evaluate_link``; ``tests/test_realism_baseline.py`` runs seeds 0-5):
+``docs/experiments.md``, "The slow-link baseline on obstacle-real-v1".
 """
 
 from __future__ import annotations
@@ -63,18 +48,11 @@ from baselines.scripted.base import decode_world
 __all__ = ["SlowLinkConsensus", "schedule_interval", "APPROACH_ERROR", "APPROACH_ERROR_ALONG"]
 
 #: Saturation (m) of the tracked slot error: 2.5 m gives a closing speed of 0.56 m/s with the
-#: tuned gains (gamma 1.5, pinning 0.5). From a sweep of the round saturation on obstacle-real-v1
-#: (20 seeds, side="slot" avoidance, before ``uuv_env/events.py`` placed unheard vehicles at their
-#: slots): no saturation 10/10 formed with 1-6 contacts per episode (10 seeds), 1.0 m 8/20
-#: formed (the single file is not formed before the gap), 1.5 m 17/20, 2.0 m, 2.5 m and 3.0 m
-#: 20/20 with 2, 2 and 4 contacts in the 20 episodes.
+#: tuned gains (gamma 1.5, pinning 0.5); the sweep that chose it: docs/experiments.md.
 APPROACH_ERROR = 2.5
 
 #: Saturation (m) of the tracked slot error along the slot's track (``APPROACH_ERROR`` applies
-#: across it): 3.0 m closes along the track at 0.67 m/s. From a sweep on obstacle-real-v1 (seeds
-#: 0-19 and 10000-10019, contacts in the 40 episodes, every one formed): 2.5 m 2, 2.75 m 1,
-#: 3.0 m 0, 3.5 m 4; the round saturation at 3.0 m 4 and at 3.5 m 33 (the leader falls back
-#: through the file into the vehicle behind it after the final event).
+#: across it): 3.0 m closes along the track at 0.67 m/s; the sweep: docs/experiments.md.
 APPROACH_ERROR_ALONG = 3.0
 
 _FAR = 1e4  # m: where a neighbour whose message is too old is put for the separation field
