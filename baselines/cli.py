@@ -30,6 +30,7 @@ from uuv_env import list_scenarios, make_env
 from uuv_env.env import UUVFormationEnv
 from uuv_env.extras import require_rl
 
+from baselines.evaluation.plots import has_reform_event
 from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
@@ -109,26 +110,31 @@ def demo(args: argparse.Namespace) -> int:
         errors.append(info["uuv_0"]["formation_error"])
     m = info["uuv_0"]
     name = Path(args.policy).name if is_model_path(args.policy) else args.policy
+    step_s = env.config.decision_steps * env.config.control_period  # one env step = one decision
     print(f"scenario {env.config.scenario}, policy {args.policy}, seed {args.seed}, "
-          f"{len(errors) - 1} steps of {env.config.control_period} s")
+          f"{len(errors) - 1} steps of {step_s:g} s")
+    reforms = has_reform_event(env.config.scenario)
     for key in ("formation_error", "formation_error_mean", "formation_error_free", "formed",
                 "reform_time", "reform_path_length", "path_length_total", "min_separation_episode",
                 "collisions"):
         val = m.get(key)
-        if key.startswith("reform_") and not m["formed"]:
+        if key.startswith("reform_") and not reforms:
+            val = "- (no reform event)"  # keep scenarios: the path until the error first settled
+        elif key.startswith("reform_") and not m["formed"]:
             val = "- (not formed)"  # the info holds the -1.0 sentinel
         print(f"  {key:24s} {val:.3f}" if isinstance(val, float) else f"  {key:24s} {val}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"demo_{env.config.scenario}_{name}.png"
-    plot_demo(np.array(traj), np.array(errors), env, path, args.seed)
+    plot_demo(np.array(traj), np.array(errors), env, path, args.seed, step_s)
     print(f"wrote {path}")
     return 0
 
 
 def plot_demo(traj: np.ndarray, errors: np.ndarray, env: UUVFormationEnv, path: Path,
-              seed: int) -> None:
-    """Trajectories (left) and formation error from the reset on (right) into ``path``."""
+              seed: int, step_s: float | None = None) -> None:
+    """Trajectories (left) and formation error from the reset on (right) into ``path``;
+    ``step_s``: seconds per env step (default one control period)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -140,7 +146,7 @@ def plot_demo(traj: np.ndarray, errors: np.ndarray, env: UUVFormationEnv, path: 
     plot_trajectories(ax1, traj, group=env.core.state.group[0], obstacles=env.core.obstacles,
                       slots_final=env.core.slots_world()[0])
     ax1.set_title(f"{env.config.scenario}: trajectories, seed {seed}")
-    t = np.arange(len(errors)) * env.config.control_period
+    t = np.arange(len(errors)) * (step_s or env.config.control_period)
     ax2.plot(t, np.maximum(errors, 1e-6))
     ax2.axhline(env.config.formed_threshold, ls="--", c="grey", lw=0.8, label="formed threshold")
     ax2.set_yscale("log")

@@ -52,6 +52,26 @@ def test_demo_with_a_trained_model_uses_its_config(tmp_path, capsys):
     assert (tmp_path / "demo_keep-v0_keep-v0.png").is_file()
 
 
+def test_demo_prints_no_reform_figures_where_nothing_reforms(tmp_path, capsys):
+    """Catches the demo printing a reform time and path for keep-v1, which has no reform event
+    (the figures are the path sailed until the error first settled), and hiding them where a
+    reform happens."""
+    assert cli.main(["demo", "--scenario", "keep-v1", "--max-cycles", "30", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert out.count("- (no reform event)") == 2
+    assert cli.main(["demo", "--scenario", "reform-v1", "--max-cycles", "3", "--out", str(tmp_path)]) == 0
+    assert "no reform event" not in capsys.readouterr().out
+
+
+def test_demo_counts_steps_of_a_decision_period_model(tmp_path, capsys):
+    """Catches the demo labelling a model's 0.5 s decisions as 0.1 s steps (and so drawing its
+    error curve over a fifth of the real time)."""
+    pytest.importorskip("stable_baselines3")
+    assert cli.main(["demo", "--policy", str(ROOT / "models" / "keep-v1"), "--max-cycles", "20",
+                     "--out", str(tmp_path)]) == 0
+    assert "4 steps of 0.5 s" in capsys.readouterr().out
+
+
 def test_unknown_policy_names_the_registered_ones(tmp_path, capsys):
     """Catches a typo'd policy treated as a missing file without saying what is registered."""
     assert cli.main(["demo", "--policy", str(tmp_path / "no-such-model"), "--out", str(tmp_path)]) == 2
