@@ -1,9 +1,12 @@
-"""The documentation's code runs: docs/environment.md (rendering) and docs/custom_scenario.md (a
-scenario written and registered step by step)."""
+"""The documentation's code runs and its links hold: README.md, docs/environment.md (rendering),
+docs/custom_scenario.md (a scenario written and registered step by step), the README's figure
+script, and the README's shape (its two set-up commands first, what CI runs, a few screens)."""
 
 from __future__ import annotations
 
 import re
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +16,10 @@ from uuv_env import list_scenarios, make_env
 from uuv_env.scenarios import SCENARIOS
 
 ROOT = Path(__file__).resolve().parents[1]
+DOCS = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
+
+#: Pages linked before they are written (by their own change); a link to one is checked once it exists.
+PENDING = {"docs/own_policy.md"}
 
 
 def python_blocks(path: Path) -> list[str]:
@@ -37,6 +44,14 @@ def scratch_registry(monkeypatch):
     by a guide must not leak into the tests parametrised over every scenario)."""
     monkeypatch.setattr(SCENARIOS, "_entries", dict(SCENARIOS._entries))
     yield SCENARIOS
+
+
+def test_readme_example_runs(tmp_path, monkeypatch, capsys):
+    """Catches a README example that no longer runs (a renamed function, key or info field)."""
+    monkeypatch.chdir(tmp_path)
+    namespace = run_blocks(ROOT / "README.md")
+    assert not namespace["env"].agents  # the episode ran to its end
+    assert len(capsys.readouterr().out.split()) == 3
 
 
 def test_rendering_example_gives_frames(tmp_path, monkeypatch):
@@ -88,3 +103,66 @@ def test_custom_scenario_guide_runs(tmp_path, monkeypatch, scratch_registry, cap
 def test_custom_scenario_guide_leaves_the_registry_alone():
     """Catches the guide's scenario leaking out of its test into the registry."""
     assert "line-to-column-v1" not in list_scenarios()
+
+
+def test_readme_figure_script_renders_a_png(tmp_path):
+    """Catches the README's figure script failing (it is re-run when the default scenario
+    changes) or writing another size than asked."""
+    from matplotlib.image import imread
+
+    out = tmp_path / "figure.png"
+    subprocess.run([sys.executable, str(ROOT / "docs" / "figures" / "make_readme_figure.py"),
+                    "--max-cycles", "20", "--size", "400x200", "--out", str(out)],
+                   check=True, cwd=tmp_path, capture_output=True, timeout=300)
+    assert imread(out).shape[:2] == (200, 400)
+    assert (ROOT / "docs" / "figures" / "readme_formation.png").is_file()
+
+
+def _bash_blocks(text: str) -> list[str]:
+    return re.findall(r"^```bash\n(.*?)^```", text, re.S | re.M)
+
+
+def test_readme_starts_with_the_two_setup_commands_and_fits_a_few_screens():
+    """Catches the README growing back into a report, its picture or its set-up commands
+    moving down, and the test command drifting from what CI (.ci/run) installs and runs."""
+    text = (ROOT / "README.md").read_text()
+    lines = text.splitlines()
+    assert len(lines) <= 200, len(lines)
+    assert lines[2].startswith("![") and "docs/figures/" in lines[2]
+    first, second = (b.strip() for b in _bash_blocks(text)[:2])
+    setup = 'python3 -m venv .venv && . .venv/bin/activate && pip install torch==2.13.0 && pip install -e '
+    assert first == setup + '".[rl,dev]" && uuv-env evaluate'
+    assert second == setup + '".[rl,dev,torchrl,fast]" && python -m pytest -q'
+    assert lines.index(second) < 40  # both on the first screen
+    ci = (ROOT / ".ci" / "run").read_text()
+    assert "pip install --quiet torch==2.13.0" in ci
+    assert 'pip install --quiet -e ".[rl,dev,torchrl,fast]"' in ci and "python -m pytest -q" in ci
+
+
+def _links(path: Path) -> list[str]:
+    text = re.sub(r"^```.*?^```", "", path.read_text(), flags=re.S | re.M)
+    return re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", text)
+
+
+@pytest.mark.parametrize("path", DOCS, ids=[p.name for p in DOCS])
+def test_links_of_the_docs_resolve(path):
+    """Catches a link to a file that moved or never existed (the README's reports moved to
+    docs/; links inside docs/ are relative to it)."""
+    bad = []
+    for link in _links(path):
+        if re.match(r"[a-z]+://", link):
+            continue
+        target = (path.parent / link).resolve()
+        rel = target.relative_to(ROOT).as_posix() if target.is_relative_to(ROOT) else str(target)
+        if not target.exists() and rel not in PENDING:
+            bad.append(link)
+    assert not bad, bad
+
+
+@pytest.mark.parametrize("path", DOCS, ids=[p.name for p in DOCS])
+def test_docs_cite_no_temporary_or_outside_paths(path):
+    """Catches documentation that cites a temporary folder, a path outside the repository or an
+    issue number instead of a file of the repository or a paper."""
+    text = path.read_text()
+    for pattern in (r"/tmp/", r"\.\./shared", r"(?<![\w/])shared/", r"(?<![\w&])#\d+\b"):
+        assert not re.search(pattern, text), (path.name, pattern)
