@@ -88,7 +88,8 @@ def test_custom_scenario_guide_runs(tmp_path, monkeypatch, scratch_registry, cap
     whose numbers are no longer what the code gives."""
     monkeypatch.chdir(tmp_path)
     namespace = run_blocks(ROOT / "docs" / "custom_scenario.md")
-    assert "line-to-column-v1" in list_scenarios()
+    assert {"line-to-column-v1", "keep-slow-v1"} <= set(list_scenarios())
+    assert make_env("keep-slow-v1").core.scenario.reference.speed == 0.8
     out = capsys.readouterr().out
     assert "6 (106,)" in out and "(640, 640, 3) uint8" in out
     rows = {r["policy"]: r for r in namespace["result"].rows}
@@ -102,7 +103,7 @@ def test_custom_scenario_guide_runs(tmp_path, monkeypatch, scratch_registry, cap
 
 def test_custom_scenario_guide_leaves_the_registry_alone():
     """Catches the guide's scenario leaking out of its test into the registry."""
-    assert "line-to-column-v1" not in list_scenarios()
+    assert not {"line-to-column-v1", "keep-slow-v1"} & set(list_scenarios())
 
 
 def test_readme_figure_script_renders_a_png(tmp_path):
