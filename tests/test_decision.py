@@ -2,12 +2,10 @@
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
-from tests.digests import DIGEST_FILE, V0_CASES, V0_INFO_KEYS, rollout_digest
+from tests.digests import V0_CASES, V0_INFO_KEYS, rollout_digest
 from uuv_env import make_config, make_env
 from uuv_env.core import Core
 from uuv_env.decision import DecisionCore, make_core, predicted_error_potential
@@ -19,16 +17,16 @@ def _actions(rng: np.random.Generator, b: int, n: int) -> np.ndarray:
 
 def test_one_control_period_is_the_plain_core_and_keeps_the_digest():
     """Catches the wrapper leaking into v0: at k = 1 without shaping the adapters must get
-    the plain Core, and an explicit decision_period equal to the control period must leave
-    the pinned trajectory digest unchanged."""
+    the plain Core, and an explicit decision_period equal to the control period must give
+    the plain keep-v0 trajectory bit for bit (both run here, so the digests are comparable on
+    any CPU; tests/test_v0_digests.py pins the plain one)."""
     cfg = make_config("keep-v0", decision_period=0.1)
     assert type(make_core(cfg)) is Core
     assert type(make_core(make_config("keep-v0"))) is Core
     assert type(make_core(make_config("keep-v0", shaping="predicted_error"))) is DecisionCore
-    pinned = json.loads(DIGEST_FILE.read_text())
     sc, ov = V0_CASES["keep-v0/default"]
     assert rollout_digest(sc, {**ov, "decision_period": 0.1}, steps=200,
-                          keys=V0_INFO_KEYS) == pinned["keep-v0/default"]
+                          keys=V0_INFO_KEYS) == rollout_digest(sc, ov, steps=200, keys=V0_INFO_KEYS)
 
 
 @pytest.mark.parametrize("scenario", ["keep-v0", "keep-v1"])
