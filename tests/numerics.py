@@ -120,12 +120,17 @@ def _probe_torch() -> list[np.ndarray]:
     x = t(40, 100, 138) * 3.0
     w1, b1, w2, b2, w3, b3 = t(41, 64, 138), t(42, 64), t(43, 64, 64), t(44, 64), t(45, 2, 64), t(46, 2)
     out = []
-    with torch.no_grad():
-        for rows in (x, x[:1], x[:7]):
-            h = torch.relu(torch.nn.functional.linear(rows, w1 * 0.2, b1))
-            h = torch.relu(torch.nn.functional.linear(h, w2 * 0.3, b2))
-            out.append(torch.tanh(torch.nn.functional.linear(h, w3, b3)).numpy())
-        out.append(torch.tanh(t(47, 4096) * 6.0).numpy())
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # MKL splits some small products differently per thread count
+    try:
+        with torch.no_grad():
+            for rows in (x, x[:1], x[:7]):
+                h = torch.relu(torch.nn.functional.linear(rows, w1 * 0.2, b1))
+                h = torch.relu(torch.nn.functional.linear(h, w2 * 0.3, b2))
+                out.append(torch.tanh(torch.nn.functional.linear(h, w3, b3)).numpy())
+            out.append(torch.tanh(t(47, 4096) * 6.0).numpy())
+    finally:
+        torch.set_num_threads(threads)
     return out
 
 
@@ -153,6 +158,11 @@ def fingerprint(names: Iterable[str]) -> dict[str, str]:
 def differing(recorded: dict[str, str]) -> list[str]:
     """The names in ``recorded`` whose probe gives a different hash on this machine."""
     return [name for name, want in sorted(recorded.items()) if probe_hash(name) != want]
+
+
+class DigestNotComparable(UserWarning):
+    """This machine computes some operation of a recorded result differently from the machine
+    that recorded it: only the comparison within a tolerance was made."""
 
 
 class Trace:
