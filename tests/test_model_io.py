@@ -4,10 +4,10 @@ manifest, and the shipped models (baselines/model_io.py, baselines/run_files.py)
 from __future__ import annotations
 
 import base64
-import hashlib
 import json
 import pickle
 import shutil
+import warnings
 import zipfile
 from pathlib import Path
 
@@ -21,6 +21,8 @@ from baselines.model_io import (UntrustedModelError, convert_legacy, load_model_
                                 predict_rows, sample_observations)
 from baselines.run_files import RunFileError, atomic_write_json, safe_dir
 from baselines.train import load_trained, main as train_main
+from tests import numerics
+from tests.model_actions import ACTION_ATOL, ACTIONS_FILE, MODELS, actions_sha256, shipped_actions
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = ["--scenario", "keep-v0", "--num-envs", "1", "--n-steps", "16", "--batch-size", "72", "--n-epochs", "1",
@@ -134,17 +136,28 @@ def test_legacy_conversion_gives_identical_actions(tmp_path, ppo_run):
     assert np.array_equal(predict_rows(model, stats, obs), predict_rows(new_model, new_stats, obs))
 
 
-@pytest.mark.parametrize("name", ["keep-v0", "reform-v0"])
+@pytest.mark.parametrize("name", MODELS)
 def test_shipped_models_load_from_any_directory_with_their_original_actions(name, tmp_path, monkeypatch):
     """Catches shipped models that unpickle, depend on the working directory, or act
-    differently from the pickled originals (digest of their actions on 100 observations,
-    computed from the original model.zip + vecnormalize.pkl before conversion)."""
+    differently from the pickled originals: their actions on 100 observations must stay within
+    ACTION_ATOL of the rows recorded after conversion and of the first row of the original
+    model.zip + vecnormalize.pkl, and equal the recorded SHA-256 where this machine computes
+    observations and MLP like the recording one (tests/model_actions.py); where it does not
+    (another MKL kernel, say), a warning says that only the tolerance was checked."""
     assert not [p for p in (REPO / "models" / name).iterdir() if p.suffix in (".zip", ".pkl")]
     monkeypatch.chdir(tmp_path)
-    model, config, stats = load_trained(f"models/{name}")
-    actions = predict_rows(model, stats, sample_observations(config, 100)).astype(np.float32)
-    want = json.loads((REPO / "tests/data/shipped_model_actions.json").read_text())[name]
-    assert hashlib.sha256(np.ascontiguousarray(actions).tobytes()).hexdigest() == want["actions_sha256"]
+    actions, called = shipped_actions(name)
+    want = json.loads(ACTIONS_FILE.read_text())[name]
+    assert called <= set(want["numerics"]), f"record again: python -m tests.model_actions ({called})"
+    np.testing.assert_allclose(actions, want["actions"], rtol=0, atol=ACTION_ATOL)
+    np.testing.assert_allclose(actions[0], want["actions_first_row"], rtol=0, atol=ACTION_ATOL)
+    differ = numerics.differing(want["numerics"])
+    if differ:
+        warnings.warn(numerics.DigestNotComparable(
+            f"{name}: {', '.join(differ)} give other bits here than on the recording machine; "
+            "actions compared within ACTION_ATOL only"), stacklevel=1)
+    else:
+        assert actions_sha256(actions) == want["actions_sha256"]
 
 
 @pytest.mark.parametrize("damage", ["change_weights", "drop_vecnormalize", "swap_config", "drop_manifest"])

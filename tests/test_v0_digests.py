@@ -28,10 +28,6 @@ V1_PINNED = json.loads(V1_DIGEST_FILE.read_text())
 REFERENCES = load_references()
 
 
-class DigestNotComparable(UserWarning):
-    """This machine computes some operation of a case differently from the recording machine."""
-
-
 def check_case(name: str, pinned: str) -> None:
     ref = REFERENCES[name]
     run = case_rollout(name)
@@ -42,7 +38,7 @@ def check_case(name: str, pinned: str) -> None:
     assert not problems, f"{name} left its reference values:\n" + "\n".join(problems)
     differ = numerics.differing(ref["numerics"])
     if differ:
-        warnings.warn(DigestNotComparable(
+        warnings.warn(numerics.DigestNotComparable(
             f"{name}: {', '.join(differ)} give other bits here than on the machine that recorded "
             "the digest; compared within tolerances only"), stacklevel=2)
     else:
