@@ -97,6 +97,28 @@ def test_obstacles_and_reform_with_world_frame_and_drift():
     _assert_same("reform-v0", steps=40, max_neighbours=4, obs_slot_offset=True)
 
 
+@needs_numba
+def test_limits_that_round_to_zero_agree_in_value_though_not_in_the_sign_of_zero():
+    """Why the sweep leaves out observation limits below float32's range: the bounds are then
+    -0.0 and +0.0, and the clip ends on ties of zeros of opposite signs. numpy's fmin/fmax
+    settle such a tie by position (the bound in their vector lanes, the value in the loop's
+    scalar tail, so which entries get -0.0 depends on the vector width and the array length);
+    the kernel always keeps the value. The signs could only be made to agree by changing the
+    numpy path's zeros (normal observations hold many -0.0), which the pinned digests fix.
+    Everything else must still agree: every entry in value (+0.0 == -0.0), and the bits
+    wherever the entry is not a zero."""
+    limits = dict(obs_position_limit=1e-300, obs_velocity_limit=1e-300, obs_age_limit=1e-300)
+    want, _ = _rollout("keep-v0", "numpy", 5, **limits)
+    got, _ = _rollout("keep-v0", "numba", 5, **limits)
+    assert len(want) == len(got)
+    for k, (a, c) in enumerate(zip(want, got)):
+        assert a.dtype == c.dtype and np.array_equal(a, c, equal_nan=a.dtype.kind == "f"), k
+        if a.dtype.kind == "f":
+            bits = np.ascontiguousarray(a).view(np.uint8).reshape(*a.shape, -1)
+            other = (bits != np.ascontiguousarray(c).view(np.uint8).reshape(*c.shape, -1)).any(-1)
+            assert not (other & ~(a == 0)).any(), k
+
+
 #: sonar options of the sweep, each run on obstacle-v0 with both backends
 #: (ranges that reach the obstacles from the start, so that some are seen and some are not)
 SONAR = [dict(sonar_range=100.0), dict(sonar_range=100.0, obs_frame="world"),
