@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import os
+import sys
 from collections.abc import Callable, Iterable
 
 import numpy as np
@@ -165,9 +167,18 @@ class DigestNotComparable(UserWarning):
     that recorded it: only the comparison within a tolerance was made."""
 
 
+#: Calls whose result cannot move a bit of any rollout, by (function, calling file): not
+#: recorded, so that they do not tie a case's exact digest to the function's implementation.
+UNRECORDED_CALLS = {
+    # the channel's ring length, 1 << ceil(log2(integer)): only its power of two is used
+    ("log2", "uuv_env/channel.py"),
+}
+
+
 class Trace:
     """Records which of :data:`NUMPY_FUNCTIONS` are called through ``np.<name>`` inside the
-    ``with`` block (each is wrapped and restored on exit; results are unchanged)."""
+    ``with`` block (each is wrapped and restored on exit; results are unchanged), except the
+    :data:`UNRECORDED_CALLS`."""
 
     def __init__(self) -> None:
         self.called: set[str] = set()
@@ -180,8 +191,13 @@ class Trace:
         return self
 
     def _wrap(self, name: str, f: Callable) -> Callable:
+        skip = tuple(path for fn, path in UNRECORDED_CALLS if fn == name)
+
         def traced(*args, **kwargs):
-            self.called.add(name)
+            if name not in self.called:
+                caller = sys._getframe(1).f_code.co_filename.replace(os.sep, "/")
+                if not skip or not caller.endswith(skip):
+                    self.called.add(name)
             return f(*args, **kwargs)
 
         return traced
