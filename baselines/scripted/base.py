@@ -279,7 +279,10 @@ def run_batched(policy: BatchPolicy, config: EnvConfig | Core, seeds: Sequence[i
     """Run ``policy`` on a batched core, one episode per seed, all in lock step.
 
     Args:
-        policy: a :class:`BatchPolicy` for this config (``reset`` is called with the seeds).
+        policy: a :class:`BatchPolicy` for this config (``reset`` is called with the seeds). A
+            policy that depends on the config it runs on (a loaded residual model rebuilds its
+            scripted base for it) may define ``bind(config)``: it is called first, with the
+            core's config.
         config: an :class:`EnvConfig` (a core with B = len(seeds) is built by
             ``uuv_env.decision.make_core``: one policy call per decision) or a ``Core``.
         seeds: one reset seed per environment.
@@ -295,6 +298,9 @@ def run_batched(policy: BatchPolicy, config: EnvConfig | Core, seeds: Sequence[i
     if core.num_envs != len(seeds):
         raise ValueError(f"core has B={core.num_envs} environments but {len(seeds)} seeds given")
     steps = int(max_steps or core.config.max_cycles)
+    bind = getattr(policy, "bind", None)
+    if callable(bind):
+        bind(core.config)
     t0 = time.perf_counter()
     obs = core.reset(seeds)
     policy.reset(seeds)
