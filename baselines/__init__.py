@@ -11,6 +11,9 @@ The public API is importable from here; each name is loaded on first use, so
 ``import baselines`` stays light and the learning stack (torch) is imported only when needed::
 
     from baselines import make_policy, run_batched
+    from baselines import load_policy, evaluate_policy   # a saved model; any policy vs the baselines
+
+``docs/own_policy.md`` walks through them.
 """
 
 from __future__ import annotations
@@ -25,6 +28,8 @@ _EXPORTS: dict[str, str] = {
     "POLICIES": "baselines.scripted.registry",
     "run_batched": "baselines.scripted.base",
     "BatchPolicy": "baselines.scripted.base",
+    "load_policy": "baselines.learning.loaded",
+    "evaluate_policy": "baselines.evaluation.policy_eval",
 }
 
 __all__ = sorted(_EXPORTS)
