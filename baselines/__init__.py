@@ -30,6 +30,7 @@ _EXPORTS: dict[str, str] = {
     "BatchPolicy": "baselines.scripted.base",
     "load_policy": "baselines.learning.loaded",
     "evaluate_policy": "baselines.evaluation.policy_eval",
+    "Shield": "baselines.scripted.shield",
 }
 
 __all__ = sorted(_EXPORTS)
