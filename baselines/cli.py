@@ -2,8 +2,10 @@
 
 - ``demo`` (the default) rolls out one scenario with the scripted consensus baseline, random
   actions (``--policy random``) or a trained model (``--policy PATH``: a run directory written
-  by ``baselines.learning.train``, or its ``model.zip``), prints the formation metrics and writes a PNG
-  of the trajectories and the formation error over time.
+  by ``baselines.learning.train``, loaded with ``baselines.learning.loaded.load_policy``, so a
+  residual runs with its scripted base), prints the formation metrics, the steps taken (a
+  model with a decision period steps once per decision) and the simulated time, and writes a
+  PNG of the trajectories and the formation error over time.
 - ``scenarios`` lists the registered scenarios.
 - ``evaluate`` and ``train`` forward their arguments to ``baselines.evaluation.evaluate`` and
   ``baselines.learning.train`` (``uuv-env evaluate --help`` shows theirs); both need the ``rl`` extra.
@@ -62,20 +64,16 @@ def demo_env_and_policy(policy: str, scenario: str | None,
                              f"({', '.join(POLICIES.list())}) nor an existing model path (a "
                              "baselines.learning.train run directory or its model.zip)")
         require_rl("uuv-env demo --policy PATH")
-        from baselines.learning.sb3_policy import SB3Policy, load_model
+        from baselines.learning.loaded import load_policy
 
-        model, config, stats = load_model(path)
-        if scenario is not None and scenario != config.scenario:
+        pol = load_policy(path)  # a residual brings its scripted base with it
+        if scenario is not None and scenario != pol.config.scenario:
             raise ValueError(f"--scenario {scenario!r}: the model at {policy} was trained on "
-                             f"{config.scenario!r}; omit --scenario or pass {config.scenario!r}")
-        env = UUVFormationEnv(config=config, **overrides)
-        from baselines.learning.residual import make_residual_core, residual_of
-
-        residual = residual_of(path)
-        if residual is not None:  # PPO residual on consensus: the baseline runs underneath
-            env.core = make_residual_core(env.config, 1, residual)
-        pol = SB3Policy(model, stats, config.num_vehicles)
-        return env, pol.act
+                             f"{pol.config.scenario!r}; omit --scenario or pass {pol.config.scenario!r}")
+        if overrides:
+            pol = pol.with_overrides(**overrides)
+        pol.reset(0)
+        return UUVFormationEnv(config=pol.config), pol.act
     from baselines.scripted.registry import make_policy
 
     if policy != "random":
@@ -98,15 +96,17 @@ def demo(args: argparse.Namespace) -> int:
     obs, infos = env.reset(seed=args.seed)
     traj = [env.core.state.phys[:2, 0].T.copy()]
     errors = [infos["uuv_0"]["formation_error"]]
+    times = [float(env.core.time()[0])]
     info = infos
     while env.agents:
         obs, rew, term, trunc, info = env.step(act(obs))
         traj.append(env.core.state.phys[:2, 0].T.copy())
         errors.append(info["uuv_0"]["formation_error"])
+        times.append(float(env.core.time()[0]))
     m = info["uuv_0"]
     name = Path(args.policy).name if is_model_path(args.policy) else args.policy
     print(f"scenario {env.config.scenario}, policy {args.policy}, seed {args.seed}, "
-          f"{len(errors) - 1} steps of {env.config.control_period} s")
+          f"{step_text(len(errors) - 1, env)}, {times[-1]:g} s simulated")
     for key in ("formation_error", "formation_error_mean", "formation_error_free", "formed",
                 "reform_time", "reform_path_length", "path_length_total", "min_separation_episode",
                 "collisions"):
@@ -117,14 +117,23 @@ def demo(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     path = out / f"demo_{env.config.scenario}_{name}.png"
-    plot_demo(np.array(traj), np.array(errors), env, path, args.seed)
+    plot_demo(np.array(traj), np.array(errors), env, path, args.seed, np.array(times))
     print(f"wrote {path}")
     return 0
 
 
+def step_text(steps: int, env: UUVFormationEnv) -> str:
+    """``"180 steps of 0.5 s"``: one env step is a decision (``decision_period``) when the
+    config sets one, else a control period."""
+    period = env.config.control_period * getattr(env.core, "decision_steps", 1)
+    return f"{steps} steps of {period:g} s"
+
+
 def plot_demo(traj: np.ndarray, errors: np.ndarray, env: UUVFormationEnv, path: Path,
-              seed: int) -> None:
-    """Trajectories (left) and formation error from the reset on (right) into ``path``."""
+              seed: int, times: np.ndarray | None = None) -> Any:
+    """Trajectories (left) and formation error from the reset on (right) into ``path``;
+    ``times`` (s) of each error (default: one env step apart, a decision or a control
+    period). Returns the figure."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -136,7 +145,8 @@ def plot_demo(traj: np.ndarray, errors: np.ndarray, env: UUVFormationEnv, path: 
     plot_trajectories(ax1, traj, group=env.core.state.group[0], obstacles=env.core.obstacles,
                       slots_final=env.core.slots_world()[0])
     ax1.set_title(f"{env.config.scenario}: trajectories, seed {seed}")
-    t = np.arange(len(errors)) * env.config.control_period
+    t = times if times is not None else \
+        np.arange(len(errors)) * env.config.control_period * getattr(env.core, "decision_steps", 1)
     ax2.plot(t, np.maximum(errors, 1e-6))
     ax2.axhline(env.config.formed_threshold, ls="--", c="grey", lw=0.8, label="formed threshold")
     ax2.set_yscale("log")
@@ -145,6 +155,7 @@ def plot_demo(traj: np.ndarray, errors: np.ndarray, env: UUVFormationEnv, path: 
     ax2.legend()
     fig.tight_layout()
     fig.savefig(path)
+    return fig
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+import numpy as np
+
 import pytest
 
 from baselines import cli
@@ -92,3 +94,27 @@ def test_console_script_points_at_this_cli():
     data = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
     module, _, func = data["project"]["scripts"]["uuv-env"].partition(":")
     assert getattr(importlib.import_module(module), func) is cli.main
+
+
+def test_demo_of_a_decision_period_model_reports_real_time(tmp_path, capsys, monkeypatch):
+    """Catches `demo --policy models/keep-v1` counting its 0.5 s decisions as 0.1 s steps (it
+    printed "180 steps of 0.1 s" and drew an 18 s axis for a 90 s episode)."""
+    pytest.importorskip("stable_baselines3")
+    figures = []
+    plot = cli.plot_demo
+    monkeypatch.setattr(cli, "plot_demo", lambda *a, **k: figures.append(plot(*a, **k)))
+    assert cli.main(["demo", "--policy", "models/keep-v1", "--max-cycles", "50", "--threads", "1",
+                     "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "10 steps of 0.5 s, 5 s simulated" in out
+    line = figures[0].axes[1].lines[0]
+    np.testing.assert_allclose(line.get_xdata(), np.arange(11) * 0.5)
+    assert figures[0].axes[1].get_xlim()[1] < 6.0
+
+
+def test_demo_of_a_residual_model_steps_every_control_period(tmp_path, capsys):
+    """A residual model acts every control period (its base law runs inside the policy)."""
+    pytest.importorskip("stable_baselines3")
+    assert cli.main(["demo", "--policy", "models/keep-v1-long-delay", "--max-cycles", "20",
+                     "--threads", "1", "--out", str(tmp_path)]) == 0
+    assert "20 steps of 0.1 s, 2 s simulated" in capsys.readouterr().out
