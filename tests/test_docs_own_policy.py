@@ -48,3 +48,4 @@ def test_every_block_runs(tmp_path, monkeypatch, capsys):
     assert batched[0]["formation_error_mean_mean"] == pytest.approx(mine[0]["formation_error_mean_mean"],
                                                                     rel=1e-3)
     assert rows[0]["policy"] == "FollowBatched + shield"
+    assert rows[0]["per_seed"] == batched[0]["per_seed"]  # "no two vehicles come within 6 m"
