@@ -113,6 +113,7 @@ def test_a_loaded_model_runs_on_its_own_config_with_the_cells_delay():
     assert rows[0]["policy"] == "PPO (keep-v1)" and rows[0]["scenario"] == "keep-v1"
     assert rows[0]["realised_delay_s"] == pytest.approx(1.0) and rows[0]["comm"] == "1s"
     assert rows[0]["formation_error_mean_n"] == 1
+    assert policy.config == load_policy("models/keep-v1").config  # not left on the cell's config
     with pytest.raises(ValueError, match="keep-v1"):
         evaluate_policy(policy, "obstacle-v1", seeds=[1000])
 

@@ -187,11 +187,10 @@ def evaluate_policy(policy: Any, scenario: str | None = None,
         ``realised_delay_s``, ``packet_loss``, ``episodes``, ``terminated``, ``error``, the
         metrics' ``_mean`` / ``_ci95`` / ``_n``, ``seeds`` and ``per_seed``.
     """
-    from baselines.scripted.registry import make_policy
-
     seeds = [int(s) for s in seeds]
     overrides = dict(overrides or {})
-    own = config if config is not None else getattr(policy, "config", None)
+    original = getattr(policy, "config", None)
+    own = config if config is not None else original
     own = own if isinstance(own, EnvConfig) else None
     scenario = scenario or (own.scenario if own is not None else None)
     if scenario is None:
@@ -202,23 +201,40 @@ def evaluate_policy(policy: Any, scenario: str | None = None,
     name = label or getattr(policy, "label", None) or type(policy).__name__
     keys = METRIC_KEYS + (REFORM_KEYS if has_reform_event(scenario) else ())
     rows: list[dict[str, Any]] = []
-    for delay in delays:
-        comm = comm_settings(scenario, [_delay_name(delay)], [float(loss)], overrides)[0]
-        cell = make_config(scenario, **{**dict(comm.overrides), **overrides})
-        mine = (own or make_config(scenario)).with_overrides(
-            **{**{k: getattr(cell, k) for k in COMM_KEYS}, **overrides})
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # e.g. a delay beyond the margin, on purpose
-            run = _run_batch if isinstance(policy, BatchPolicy) else _run_pettingzoo
-            episodes, terminated = run(policy, mine, seeds)
-            rows.append(_row(scenario, comm, name, mine, seeds, episodes, terminated, keys))
-            for base in baselines:
-                try:
-                    episodes, terminated = _run_batch(make_policy(base, cell), cell, seeds)
-                except (ValueError, RuntimeError) as e:  # a law that does not apply here
-                    rows.append(_error_row(scenario, comm, base, seeds, keys, e))
-                    continue
-                rows.append(_row(scenario, comm, base, cell, seeds, episodes, terminated, keys))
+    try:
+        for delay in delays:
+            rows += _cell_rows(policy, name, scenario, delay, float(loss), own, overrides, seeds,
+                               baselines, keys)
+    finally:  # run_batched bound the policy to each cell's config: give it its own back
+        bind = getattr(policy, "bind", None)
+        if callable(bind) and isinstance(original, EnvConfig):
+            bind(original)
+    return rows
+
+
+def _cell_rows(policy: Any, name: str, scenario: str, delay: Any, loss: float, own: EnvConfig | None,
+               overrides: dict[str, Any], seeds: list[int], baselines: Sequence[str],
+               keys: Sequence[str]) -> list[dict[str, Any]]:
+    """The rows of one delay setting: the policy's, then each baseline's."""
+    from baselines.scripted.registry import make_policy
+
+    comm = comm_settings(scenario, [_delay_name(delay)], [loss], overrides)[0]
+    cell = make_config(scenario, **{**dict(comm.overrides), **overrides})
+    mine = (own or make_config(scenario)).with_overrides(
+        **{**{k: getattr(cell, k) for k in COMM_KEYS}, **overrides})
+    rows = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # e.g. a delay beyond the margin, on purpose
+        run = _run_batch if isinstance(policy, BatchPolicy) else _run_pettingzoo
+        episodes, terminated = run(policy, mine, seeds)
+        rows.append(_row(scenario, comm, name, mine, seeds, episodes, terminated, keys))
+        for base in baselines:
+            try:
+                episodes, terminated = _run_batch(make_policy(base, cell), cell, seeds)
+            except (ValueError, RuntimeError) as e:  # a law that does not apply here
+                rows.append(_error_row(scenario, comm, base, seeds, keys, e))
+                continue
+            rows.append(_row(scenario, comm, base, cell, seeds, episodes, terminated, keys))
     return rows
 
 

@@ -22,6 +22,10 @@ history). Blocks without a link (``link = 0``, stale or padding) are ignored.
 over neighbours saturated at ``max_accel``. It is a last-resort layer, not a planner: it does
 not look ahead beyond the message age, and it acts only inside ``radius``.
 
+The shield acts when the wrapped policy is asked: every control period for a scripted law or
+a residual model, once per decision (its repulsion held with the action) for a model with a
+decision period.
+
 Other action modes: thrust and torque commands have no frame-free repulsion to add, so the
 shield refuses them (``ValueError``) rather than pass them through unshielded.
 """
