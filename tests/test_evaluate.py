@@ -27,7 +27,7 @@ def test_tiny_grid_end_to_end_has_every_metric_for_every_policy(tmp_path):
     res = main(["--scenarios", "keep-v0", "--policies", "random", "consensus", "--seeds", "2",
                 "--delays", "none", "1.5margin", "--set", "max_cycles=40", "--out", str(out),
                 "--no-progress"])
-    assert {(r["comm"], r["policy"]) for r in res.rows} == \
+    assert {(r["comm"].partition("=")[0], r["policy"]) for r in res.rows} == \
         {(c, p) for c in ("none", "1.5margin") for p in ("random", "consensus")}
     for r in res.rows:
         assert r["episodes"] == 2
@@ -69,8 +69,8 @@ def test_comm_settings_and_margin():
     a constant delay in seconds, and each packet loss must be applied."""
     tau = consensus_margin(make_config("keep-v0"))
     assert 0.0 < tau < 5.0
-    grid = {c.name: c for c in comm_settings("keep-v0", ["none", "default", "1.5margin", "0.4"],
-                                             [0.0])}
+    grid = {c.name.partition("=")[0]: c for c in comm_settings("keep-v0", ["none", "default",
+                                                                           "1.5margin", "0.4"], [0.0])}
     assert dict(grid["none"].overrides)["delay"] == "none" and grid["none"].max_delay_s == 0.0
     dflt = make_config("keep-v0")
     assert grid["default"].max_delay_s == pytest.approx(dflt.max_delay)
@@ -78,7 +78,8 @@ def test_comm_settings_and_margin():
 
     eff = effective_delay(make_config("keep-v0", **dict(grid["1.5margin"].overrides)))
     assert abs(eff - 1.5 * tau) <= 0.05 + 1e-9
-    assert grid["0.4"].max_delay_s == pytest.approx(0.4)
+    assert grid["0.4s"].max_delay_s == pytest.approx(0.4)
+    assert grid["1.5margin"].name == f"1.5margin={eff:.3f}s"  # the label states the seconds
     lossy = comm_settings("keep-v0", ["none"], [0.0, 0.2])
     assert [c.loss for c in lossy] == [0.0, 0.2] and lossy[1].name == "none+loss0.2"
 
@@ -167,16 +168,27 @@ def test_reset_planner_shares_the_reset_plan():
     assert not np.allclose(slots("fixed", None), exact)
 
 
-def test_cli_forwards_evaluate(tmp_path):
+def test_cli_forwards_evaluate(tmp_path, capsys):
     """Catches a broken ``uuv-env evaluate`` entry point (not forwarded to baselines.evaluation.evaluate,
-    or a non-integer exit status from the returned results)."""
+    or a non-integer exit status from the returned results), a printed table wider than 120
+    columns, and reform metrics printed for a scenario that never re-forms."""
     from baselines.cli import main as cli_main
 
     out = tmp_path / "cli"
-    assert cli_main(["evaluate", "--scenarios", "keep-v0", "--policies", "random", "--seeds", "1",
-                     "--delays", "none", "--set", "max_cycles=5", "--out", str(out),
-                     "--no-plots", "--no-progress"]) == 0
-    assert (out / "results.csv").is_file()
+    assert cli_main(["evaluate", "--scenarios", "keep-v0", "reform-v0", "--policies", "random",
+                     "consensus", "--seeds", "2", "--delays", "none", "1.5margin", "--set",
+                     "max_cycles=60", "--out", str(out), "--no-plots", "--no-progress"]) == 0
+    with open(out / "results.csv") as f:  # the CSV keeps the value: consensus forms in 6 s
+        csv_rows = [r for r in csv.DictReader(f) if r["scenario"] == "keep-v0"]
+    assert any(math.isfinite(float(r["reform_path_length_mean"])) for r in csv_rows)
+    printed = capsys.readouterr().out
+    assert max(len(line) for line in printed.splitlines()) <= 120
+    keep, reform = printed.split("\nreform-v0")
+    rows = [line.split() for line in keep.splitlines() if line.startswith(("none ", "1.5margin "))]
+    assert len(rows) == 4 and all(r[-3:-1] == ["-", "-"] for r in rows)
+    assert str(out / "results.md") in printed and "formation error, mean (m)" not in printed
+    md = (out / "results.md").read_text()
+    assert "reform path, world (m)" in md and "control effort" in md
 
 
 def test_consensus_is_the_scripted_baseline_everywhere():

@@ -1,8 +1,10 @@
 """Evaluate policies x scenarios x seeds x communication settings on identical episodes.
 
-The default invocation is the main comparison of learned and scripted policies (the v1
-scenarios; consensus and leaders-only pinning, both with IACO reassignment, against the
-shipped models, 20 seeds, three delay settings)::
+The default invocation is the main comparison of learned and scripted policies (the v2
+scenarios; consensus, leaders-only pinning and the predictor, each with IACO reassignment,
+against the shipped models, 10 seeds, no delay, 0.5, 1, 2 and 4 s constant delays and the
+scenario's own link; ``--seeds 20 --loss 0 0.3`` gives the published grid of
+``benchmarks/results/comparison_v2``)::
 
     python -m baselines.evaluation.evaluate            # or: uuv-env evaluate
     python -m baselines.evaluation.evaluate --scenarios keep-v0 reform-v0 \\
@@ -40,7 +42,9 @@ delays up to control periods.
 
 **Metrics** per episode: ``METRICS``, defined in :mod:`baselines.evaluation.plots` (formation error,
 reform path length and time, collisions, separation, control effort, planned cost); table:
-mean and t-based 95 % CI per (scenario, comm, policy), CSV and markdown.
+mean and t-based 95 % CI per (scenario, comm, policy), CSV and markdown with every metric; the
+printed table has the headline metrics and fits 120 columns; both tables show ``-`` for the
+reform metrics of a scenario without a reform event (``plots.applies``).
 
 **Planner mode** (in the simulator): ``--planners exact iaco ...`` runs
 ``consensus:<planner>`` for each (default reform-v1 and obstacle-v1, 10 seeds, default comm,
@@ -78,9 +82,11 @@ from uuv_env.planning import make_planner
 from uuv_env.scenarios import get_scenario
 
 from baselines.scripted.consensus import constant_delay_for
-from baselines.evaluation.plots import METRICS, error_row, planner_report, report, table_rows, write_outputs
+from baselines.evaluation.plots import (METRICS, error_row, has_reform_event, planner_report, terminal_report,
+                                       table_rows, write_outputs)
 from baselines.scripted.base import BatchPolicy, RandomPolicy, run_batched
 from baselines.learning.sb3_policy import SB3Policy, find_models, learning_budget, load_model, sb3_label
+from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "SB3Policy",
@@ -90,9 +96,10 @@ __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "
 
 #: config fields a cell sets on every policy (also on an SB3 model's saved config)
 CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
-DEFAULT_SCENARIOS = ("keep-v1", "reform-v1", "obstacle-v1")
-DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "models")
-DEFAULT_DELAYS = ("none", "default", "1.5margin")
+DEFAULT_SCENARIOS = ("keep-v2", "reform-v2", "obstacle-v2")
+DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "predictor:iaco", "models")
+DEFAULT_SEEDS = 10
+DEFAULT_DELAYS = ("none", "0.5", "1", "2", "4", "default")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
 REPO = Path(__file__).resolve().parents[2]
@@ -259,6 +266,12 @@ def comm_settings(scenario: str, delays: Sequence[str], losses: Sequence[float],
         for loss in losses:
             cfg = base.with_overrides(**ov, packet_loss=float(loss))
             name = d if d not in ("0", "0.0") else "none"
+            if d.endswith("margin"):  # say what it is in seconds: the effective delay
+                from baselines.scripted.consensus import effective_delay
+
+                name = f"{d}={effective_delay(cfg):.3f}s"
+            elif name not in ("none", "default"):
+                name = f"{float(d.rstrip('s')):g}s"
             name += f"+loss{float(loss):g}" if len(losses) > 1 or loss else ""
             out.append(CommSetting(name, tuple(sorted({**ov, "packet_loss": float(loss)}.items())),
                                    cfg.max_delay, float(loss)))
@@ -371,8 +384,7 @@ def _progress(items: list, enabled: bool):
 
 
 def _plans(scenario: str) -> bool:
-    sc = get_scenario(scenario)
-    return bool(sc.plan_at_reset or sc.reform_times)
+    return has_reform_event(scenario)
 
 
 def with_learned_planners(specs: Sequence[PolicySpec], planners: Sequence[str]) -> list[PolicySpec]:
@@ -469,11 +481,12 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--learned-planners", nargs="+", default=[], metavar="PLANNER",
                     help="run every learned model once per planner (its slots assigned by it), "
                          "e.g. iaco exact fixed")
-    ap.add_argument("--seeds", type=int, default=None, help="episodes per cell (default 20; planners 10)")
+    ap.add_argument("--seeds", type=int, default=None,
+                    help=f"episodes per cell (default {DEFAULT_SEEDS}; planners 10)")
     ap.add_argument("--first-seed", type=int, default=FIRST_SEED,
                     help=f"seeds first..first+S-1 (default {FIRST_SEED}: never a training reset seed)")
     ap.add_argument("--delays", nargs="+", default=None,
-                    help="none | default | <x>margin | seconds (default none default 1.5margin; "
+                    help="none | default | <x>margin | seconds (default none 0.5 1 2 4 default; "
                          "planner mode: default)")
     ap.add_argument("--loss", nargs="+", type=float, default=[0.0], help="packet loss values")
     ap.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -493,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--no-plots", action="store_true")
     ap.add_argument("--no-progress", action="store_true")
     add_threads_argument(ap)
+    add_debug_argument(ap)
     return ap
 
 
@@ -510,7 +524,7 @@ def main(argv: list[str] | None = None) -> EvalResult:
     planner_mode = args.planners is not None
     planners = (args.planners or list(ALL_PLANNERS)) if planner_mode else []
     scenarios = args.scenarios or (["reform-v1", "obstacle-v1"] if planner_mode else list(DEFAULT_SCENARIOS))
-    count = args.seeds if args.seeds is not None else (10 if planner_mode else 20)
+    count = args.seeds if args.seeds is not None else (10 if planner_mode else DEFAULT_SEEDS)
     seeds = list(range(args.first_seed, args.first_seed + count))
     delays = args.delays or (["default"] if planner_mode else list(DEFAULT_DELAYS))
     policies = [f"consensus:{p}" for p in planners] if planner_mode else args.policies
@@ -531,11 +545,13 @@ def main(argv: list[str] | None = None) -> EvalResult:
                           *(sys.argv[1:] if argv is None else argv)])
         stem = args.planner_out or out / "eval_planners"
         res.files += planner_report(res, stem, seeds, cmd, overrides["max_cycles"])
-    print(report(res.rows, res.notes, seeds))
+    full = next((p for p in res.files if p.name == "results.md"), None)
+    print(terminal_report(res.rows, res.notes, seeds, full=full))
+    folders = ", ".join(dict.fromkeys(str(p.parent) for p in res.files)) or "nothing"
     print(f"\n{len(res.cells)} cells x {len(seeds)} seeds in {res.wall_s:.1f} s; wrote "
-          + ", ".join(str(p) for p in res.files))
+          f"{len(res.files)} files to {folders}")
     return res
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_command(main, None, "python -m baselines.evaluation.evaluate"))
