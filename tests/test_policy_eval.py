@@ -57,8 +57,9 @@ def test_a_users_own_policy_runs_beside_the_baselines():
             assert len(r["per_seed"][key]) == 2
     assert rows[0]["control_effort_mean"] == 0.0
     assert rows[0]["realised_delay_s"] == 0.0 and rows[4]["realised_delay_s"] == pytest.approx(0.5)
-    m = np.array(rows[1]["per_seed"]["formation_error_mean"])
-    assert rows[1]["formation_error_mean_ci95"] == pytest.approx(1.96 * m.std(ddof=1) / math.sqrt(2))
+    m = np.array(rows[1]["per_seed"]["formation_error_mean"])  # Student-t, 1 degree of freedom
+    half = 12.706 * m.std(ddof=1) / math.sqrt(2)
+    assert rows[1]["formation_error_mean_ci95"] == pytest.approx(half, rel=1e-4)
     assert "`Zeros`" in format_table(rows)
 
 
@@ -75,25 +76,47 @@ def test_both_paths_run_the_same_episodes():
         np.testing.assert_allclose(mine["per_seed"][key], base["per_seed"][key], rtol=1e-4)
 
 
-def test_a_baseline_that_cannot_run_gives_an_error_row():
-    """keep-v0 has no slot_offset field, which the predictor needs; no reform metrics there."""
-    rows = evaluate_policy(Zeros(), "keep-v0", seeds=[1000], overrides=SHORT)
+def test_a_baseline_that_fails_gives_an_error_row(monkeypatch):
+    """Catches one failing baseline aborting the evaluation; keep-v0 has no reform metrics."""
+    from baselines.scripted.base import BatchPolicy
+    from baselines.scripted.registry import POLICIES
+
+    class Broken(BatchPolicy):
+        def act_batch(self, obs):
+            raise ValueError("this law needs a field keep-v0 lacks")
+
+    monkeypatch.setattr(POLICIES, "_entries", dict(POLICIES._entries))
+    POLICIES.register("broken", lambda config, seed, **kw: Broken(config.num_vehicles))
+    monkeypatch.setattr("baselines.scripted.registry.POLICY_NAMES", (*POLICIES.list(),))
+    rows = evaluate_policy(Zeros(), "keep-v0", seeds=[1000], baselines=("broken", "consensus"),
+                           overrides=SHORT)
     by = {r["policy"]: r for r in rows}
-    assert "slot_offset" in by["predictor"]["error"] and by["predictor"]["episodes"] == 0
+    assert "lacks" in by["broken"]["error"] and by["broken"]["episodes"] == 0
     assert by["consensus"]["error"] == "" and "reform_time_mean" not in by["consensus"]
-    assert "predictor (default): ValueError" in format_table(rows)
+    assert "broken (default): ValueError" in format_table(rows)
+    with pytest.raises(ValueError, match="not registered"):
+        evaluate_policy(Zeros(), "keep-v0", seeds=[1000], baselines=("consensos",))
 
 
 def test_json_and_per_seed_records(tmp_path):
+    """Catches results that cannot be collected: the per-episode records, and a JSON file
+    that results_page reads as its cells."""
+    from baselines.evaluation.results_page import cell_rows, load_records
+
     rows = evaluate_policy(Zeros(), "keep-v1", seeds=[1000, 1001], delays=["default"],
                            baselines=("pinning",), overrides=SHORT)
     records = per_seed_records(rows)
     assert [(r["policy"], r["seed"]) for r in records] == [("Zeros", 1000), ("Zeros", 1001),
                                                           ("pinning", 1000), ("pinning", 1001)]
     assert records[3]["formation_error_mean"] == rows[1]["per_seed"]["formation_error_mean"][1]
-    data = json.loads(to_json(rows, tmp_path / "out" / "rows.json").read_text())
-    assert len(data["rows"]) == 2 and len(data["episodes"]) == 4
-    assert data["rows"][1]["formation_error_mean_mean"] == pytest.approx(rows[1]["formation_error_mean_mean"])
+    path = to_json(rows, tmp_path / "out" / "rows.json")
+    data = json.loads(path.read_text())
+    assert len(data["rows"]) == 2 and len(data["episodes"]) == 4 and "per_seed" not in data["rows"][0]
+    cells = load_records([path])
+    assert [(c["policy"], c["seeds"]) for c in cells] == [("Zeros", [1000, 1001]), ("pinning", [1000, 1001])]
+    page = cell_rows(cells)
+    assert page[1]["formation_error_mean"][0] == pytest.approx(rows[1]["formation_error_mean_mean"])
+    assert page[1]["formation_error_mean"][1] == pytest.approx(rows[1]["formation_error_mean_ci95"])
 
 
 def test_a_loaded_model_runs_on_its_own_config_with_the_cells_delay():

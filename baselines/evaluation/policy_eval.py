@@ -7,9 +7,16 @@ same episodes (same seeds, same delay, same scenario), the scripted baselines
 episode-mean and final formation error, the fraction formed at the end, collisions, minimum
 separation, control effort and, where the scenario has a reform event, the reform path and
 time. Each metric has ``<metric>_mean``, ``<metric>_ci95`` and ``<metric>_n``: the mean and
-the half-width ``1.96 s / sqrt(n)`` of the normal approximation over the episodes with a
-finite value (:func:`baselines.evaluation.compare.summarise`), and their count; ``per_seed``
-keeps every episode's value, in the order of ``seeds``.
+the 95 % half-width over the episodes with a finite value, and their count, in the one
+convention of every table (Student-t, :func:`baselines.evaluation.stats.mean_ci95`, through
+:func:`baselines.evaluation.compare.summarise`); ``per_seed`` keeps every episode's value, in
+the order of ``seeds``.
+
+**Collecting results.** :func:`to_json` writes the rows' cells in the record format of
+``baselines.evaluation.results_page`` (one record per (scenario, delay, policy) with its seeds
+and one value per seed for each metric): a file that ``python -m
+baselines.evaluation.results_page`` reads, e.g. from ``benchmarks/results/submitted/``.
+:func:`per_seed_records` flattens the rows into one record per episode.
 
 **Which policies.** Any :class:`baselines.scripted.base.BatchPolicy` (a model from
 ``baselines.learning.loaded.load_policy``, a scripted law, a ``Shield`` around either) runs
@@ -50,8 +57,8 @@ from baselines.evaluation.evaluate import CELL_KEYS, FIRST_SEED, comm_settings
 from baselines.evaluation.plots import has_reform_event, to_markdown
 from baselines.scripted.base import BatchPolicy, run_batched
 
-__all__ = ["evaluate_policy", "per_seed_records", "to_json", "format_table", "DEFAULT_BASELINES",
-           "METRIC_KEYS", "REFORM_KEYS"]
+__all__ = ["evaluate_policy", "per_seed_records", "cell_records", "to_json", "format_table",
+           "DEFAULT_BASELINES", "METRIC_KEYS", "REFORM_KEYS"]
 
 DEFAULT_BASELINES = ("consensus", "pinning", "predictor")
 #: metrics of every row (keys of ``baselines.evaluation.plots.METRICS``)
@@ -175,8 +182,9 @@ def evaluate_policy(policy: Any, scenario: str | None = None,
         scenario: a registered scenario; default: that of ``policy.config`` or ``config``.
         seeds: one episode per seed (default 1000-1019, never a training reset seed).
         delays: each a delay setting (module docstring): None, "none", seconds, "default".
-        baselines: names for ``make_policy``; a baseline that cannot run on the scenario (the
-            predictor needs the ``slot_offset`` field of v1 and v2) gives a row with ``error``.
+        baselines: names for ``make_policy`` (an unknown name raises at once); a baseline
+            that fails on the scenario (a ``ValueError`` or ``RuntimeError`` while it runs)
+            gives a row with ``error`` set, and the others still run.
         loss: packet loss probability of every cell.
         config: the EnvConfig a policy without a ``config`` attribute runs on.
         overrides: EnvConfig fields for every config (e.g. ``{"max_cycles": 300}``).
@@ -198,6 +206,12 @@ def evaluate_policy(policy: Any, scenario: str | None = None,
     if own is not None and own.scenario != scenario:
         raise ValueError(f"evaluate_policy: the policy's config is for {own.scenario!r}, not "
                          f"{scenario!r}; pass scenario={own.scenario!r} or another config=")
+    from baselines.scripted.registry import POLICY_NAMES
+
+    unknown = [b for b in baselines if b not in POLICY_NAMES]
+    if unknown:
+        raise ValueError(f"evaluate_policy: baselines {unknown} are not registered; expected "
+                         f"names of {list(POLICY_NAMES)}")
     name = label or getattr(policy, "label", None) or type(policy).__name__
     keys = METRIC_KEYS + (REFORM_KEYS if has_reform_event(scenario) else ())
     rows: list[dict[str, Any]] = []
@@ -262,20 +276,32 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def cell_records(rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One record per row in the format of ``baselines.evaluation.results_page``: ``scenario``,
+    ``comm``, ``policy``, ``seeds`` and, per metric, the list of per-seed values (failed rows
+    left out)."""
+    return [{"scenario": r["scenario"], "comm": r["comm"], "policy": r["policy"],
+             "seeds": list(r["seeds"]), **{k: list(v) for k, v in r["per_seed"].items()}}
+            for r in rows if not r.get("error")]
+
+
 def to_json(rows: Sequence[dict[str, Any]], path: str | Path) -> Path:
-    """Write ``{"rows": rows, "episodes": per_seed_records(rows), "written": time}`` to
-    ``path`` (strict JSON: NaN as null); returns the path."""
+    """Write ``{"cells": cell_records(rows), "rows": rows without per_seed, "episodes":
+    per_seed_records(rows)}`` to ``path`` as strict JSON (NaN as null; ``results_page`` reads
+    the ``cells``); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    data = {"rows": _plain(list(rows)), "episodes": _plain(per_seed_records(rows)),
-            "ci": "normal approximation, 1.96 s / sqrt(n)",
+    summary = [{k: v for k, v in r.items() if k != "per_seed"} for r in rows]
+    data = {"cells": _plain(cell_records(rows)), "rows": _plain(summary),
+            "episodes": _plain(per_seed_records(rows)),
+            "ci": "mean and Student-t 95 % half-width (baselines.evaluation.stats.mean_ci95)",
             "written": time.strftime("%Y-%m-%dT%H:%M:%S")}
     path.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
     return path
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:
-    """A markdown table of ``rows`` (mean ± 95 % CI, normal approximation); failed rows are
+    """A markdown table of ``rows`` (mean ± Student-t 95 % half-width); failed rows are
     listed under it with their error."""
     ok = [r for r in rows if not r.get("error")]
     keys = [k for k in METRIC_KEYS + REFORM_KEYS if ok and f"{k}_mean" in ok[0]]
