@@ -150,8 +150,9 @@ def test_residual_training_run_records_and_reuses_the_residual(tmp_path):
     from baselines.cli import demo_env_and_policy
     from baselines.learning.sb3_policy import sb3_label
 
-    env, _ = demo_env_and_policy(str(out), None, {})
-    assert isinstance(env.core, ResidualCore) and env.core.spec == ResidualSpec(scale=0.05)
+    env, act = demo_env_and_policy(str(out), None, {})  # load_policy: the base runs in the policy
+    assert act.__self__.residual == ResidualSpec(scale=0.05) and act.__self__.decision_steps == 5
+    assert env.config == act.__self__.config and env.config.decision_period is None
     assert "residual on consensus" in sb3_label(out)[0]
     for argv in (["--variant", "nope"], ["--residual", "pid"], ["--variant", "plain", "--residual-scale", "1"]):
         with pytest.raises(SystemExit):

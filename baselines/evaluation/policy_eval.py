@@ -26,14 +26,15 @@ batched through :func:`baselines.scripted.base.run_batched`. Any other object wi
 one episode per seed. The environment draws the same initial state, noise and delays for a
 seed through either path, so the rows compare like with like.
 
-**Which config.** A policy with an EnvConfig ``config`` attribute (a loaded model, a scripted
-law) runs on it, a policy without one on ``config=`` or else the scenario's defaults; the
-baselines run on the scenario's defaults. The delay setting, packet loss, episode length
+**Which config.** The policy runs on ``config=`` when given, else on its own EnvConfig
+``config`` attribute (a loaded model, a scripted law, a shield), else on the scenario's
+defaults; the baselines run on the scenario's defaults. The delay setting, packet loss, episode length
 (the scenario's full episode) and planner of each cell replace the policy's own, as in
 ``baselines.evaluation.evaluate``, and ``overrides`` go on top of every config.
 
 **Delays** (``delays``): None or ``"none"``; a number, a constant delay in seconds;
-``"default"``, the scenario's own (uniform up to 0.3 s); ``"<x>margin"`` as in the evaluator.
+``"default"``, the scenario's own link (v0 and v1: uniform up to 0.3 s); ``"<x>margin"`` as in
+the evaluator.
 """
 
 from __future__ import annotations
