@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 DOCS = sorted([ROOT / "README.md", *(ROOT / "docs").glob("*.md")])
 
 #: Pages linked before they are written (by their own change); a link to one is checked once it exists.
-PENDING = {"docs/own_policy.md"}
+PENDING: set[str] = set()
 
 
 def python_blocks(path: Path) -> list[str]:
