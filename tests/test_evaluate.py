@@ -184,7 +184,7 @@ def test_cli_forwards_evaluate(tmp_path, capsys):
     printed = capsys.readouterr().out
     assert max(len(line) for line in printed.splitlines()) <= 120
     keep, reform = printed.split("\nreform-v0")
-    rows = [line.split() for line in keep.splitlines() if line.startswith(("none ", "1.5margin "))]
+    rows = [line.split() for line in keep.splitlines() if line.startswith(("none ", "1.5margin="))]
     assert len(rows) == 4 and all(r[-3:-1] == ["-", "-"] for r in rows)
     assert str(out / "results.md") in printed and "formation error, mean (m)" not in printed
     md = (out / "results.md").read_text()

@@ -95,7 +95,7 @@ __all__ = ["METRICS", "CommSetting", "PolicySpec", "CellResult", "EvalResult", "
            "evaluate", "main"]
 
 #: config fields a cell sets on every policy (also on an SB3 model's saved config)
-CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "packet_loss", "planner")
+CELL_KEYS = ("max_cycles", "delay", "delay_time", "delay_jitter", "delay_range", "packet_loss", "planner")
 DEFAULT_SCENARIOS = ("keep-v2", "reform-v2", "obstacle-v2")
 DEFAULT_POLICIES = ("consensus:iaco", "pinning:iaco", "predictor:iaco", "models")
 DEFAULT_SEEDS = 10
