@@ -31,7 +31,8 @@ env's ``accel_max`` is 1 m/s^2 so that the baseline keeps its full authority (wi
 residual the agent *is* the baseline), and the policy's mean starts at zero. obstacle-v1's
 default recipe is one; ``--variant plain`` gives the plain PPO recipe measured before it.
 Named variants (``--variant NAME``, :data:`VARIANTS`): keep-v1 ``long-delay`` trains the
-residual at a constant 0.7446 s delay (1.5 x the effective consensus delay margin of keep-v1).
+residual at a constant 0.7446 s delay (0.75 s effective: 1.5 x the v0 consensus margin of 0.496 s;
+keep-v1's own consensus margin is 0.342 s).
 """
 
 from __future__ import annotations
@@ -101,8 +102,8 @@ def _recipes(measured_ppo: str, measured_sac: str, ppo_timesteps: int = 5_000_00
 _RESIDUAL: dict[str, Any] = dict(base="consensus", scale=0.08)
 _RESIDUAL_ENV: dict[str, Any] = dict(LEARNABLE_INTERFACE, accel_max=1.0)
 
-#: The long-delay setting: a constant 0.7446 s delay, 1.5 x the effective consensus delay margin
-#: of keep-v1 (``baselines.evaluation.evaluate.consensus_margin``, 0.496 s).
+#: The long-delay setting: a constant 0.7446 s delay (0.75 s effective), 1.5 x the v0 consensus
+#: margin of 0.496 s (keep-v1's own consensus margin is 0.342 s).
 LONG_DELAY: dict[str, Any] = dict(delay="constant", delay_time=0.7446)
 
 
