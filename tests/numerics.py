@@ -27,6 +27,7 @@ import functools
 import hashlib
 import os
 import sys
+import warnings
 from collections.abc import Callable, Iterable
 
 import numpy as np
@@ -205,3 +206,16 @@ class Trace:
     def __exit__(self, *exc) -> None:
         for name, f in self._saved.items():
             setattr(np, name, f)
+
+
+def exact_where_comparable(name: str, recorded: list[str] | dict, what: str) -> bool:
+    """True when this machine computes the operations of ``recorded`` as the recording machine
+    did, so the caller may compare bits; otherwise warn :class:`DigestNotComparable` (naming the
+    differing operations and ``what`` is still compared) and return False."""
+    differ = differing(recorded)
+    if differ:
+        warnings.warn(DigestNotComparable(
+            f"{name}: {', '.join(differ)} give other bits here than on the recording machine; "
+            f"{what}"), stacklevel=3)
+        return False
+    return True

@@ -7,7 +7,6 @@ import base64
 import json
 import pickle
 import shutil
-import warnings
 import zipfile
 from pathlib import Path
 
@@ -151,12 +150,7 @@ def test_shipped_models_load_from_any_directory_with_their_original_actions(name
     assert called <= set(want["numerics"]), f"record again: python -m tests.model_actions ({called})"
     np.testing.assert_allclose(actions, want["actions"], rtol=0, atol=ACTION_ATOL)
     np.testing.assert_allclose(actions[0], want["actions_first_row"], rtol=0, atol=ACTION_ATOL)
-    differ = numerics.differing(want["numerics"])
-    if differ:
-        warnings.warn(numerics.DigestNotComparable(
-            f"{name}: {', '.join(differ)} give other bits here than on the recording machine; "
-            "actions compared within ACTION_ATOL only"), stacklevel=1)
-    else:
+    if numerics.exact_where_comparable(name, want["numerics"], "actions compared within ACTION_ATOL only"):
         assert actions_sha256(actions) == want["actions_sha256"]
 
 

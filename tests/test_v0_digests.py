@@ -14,7 +14,6 @@ about the code, and the test says so in a warning instead.
 """
 
 import json
-import warnings
 
 import numpy as np
 import pytest
@@ -36,12 +35,7 @@ def check_case(name: str, pinned: str) -> None:
                             "cover: record the references again (python -m tests.digests --references)")
     problems = compare(run.values, ref["values"])
     assert not problems, f"{name} left its reference values:\n" + "\n".join(problems)
-    differ = numerics.differing(ref["numerics"])
-    if differ:
-        warnings.warn(numerics.DigestNotComparable(
-            f"{name}: {', '.join(differ)} give other bits here than on the machine that recorded "
-            "the digest; compared within tolerances only"), stacklevel=2)
-    else:
+    if numerics.exact_where_comparable(name, ref["numerics"], "compared within tolerances only"):
         assert run.digest == pinned
 
 
