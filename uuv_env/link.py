@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
+from functools import partial
 from typing import Any
 from collections.abc import Callable
 
@@ -148,14 +149,27 @@ def active(cfg) -> bool:
 def loss_probability_fn(cfg) -> Callable[[np.ndarray], np.ndarray]:
     """Packet-loss probability as a function of the link distance (m) for ``cfg.loss_model``."""
     if cfg.loss_model == "iid":
-        p = float(cfg.packet_loss)
-        return lambda dist: np.full(np.shape(dist), p)
+        return partial(_constant_loss, float(cfg.packet_loss))
     modem = modem_params(cfg)
     if cfg.loss_model == "physical":
-        return lambda dist: acoustics.modem_packet_error_rate(dist, modem)
+        return partial(_physical_loss, modem)
     grid = np.linspace(1.0, 50000.0, 50000)
     r50, width = acoustics.calibrate_logistic(grid, acoustics.modem_packet_error_rate(grid, modem))
-    return lambda dist: acoustics.logistic_packet_error_rate(dist, r50, width)
+    return partial(_logistic_loss, r50, width)
+
+
+# Module-level curves bound with functools.partial (not lambdas), so that a LinkLayer, and with
+# it every environment, can be pickled (subprocess vector envs, multiprocessing, Ray workers).
+def _constant_loss(p: float, dist: np.ndarray) -> np.ndarray:
+    return np.full(np.shape(dist), p)
+
+
+def _physical_loss(modem: acoustics.ModemParams, dist: np.ndarray) -> np.ndarray:
+    return acoustics.modem_packet_error_rate(dist, modem)
+
+
+def _logistic_loss(r50: float, width: float, dist: np.ndarray) -> np.ndarray:
+    return acoustics.logistic_packet_error_rate(dist, r50, width)
 
 
 class LinkLayer:
