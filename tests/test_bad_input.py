@@ -88,6 +88,23 @@ def test_step_before_reset_and_after_end():
         core.step(np.zeros((1, 9, 2)))
 
 
+@pytest.mark.parametrize("seed,err", [(-1, ValueError), (-(2**40), ValueError), (1.5, TypeError),
+                                      ("0", TypeError), (True, TypeError)])
+def test_bad_seed_is_refused_by_name_and_leaves_the_env(seed, err):
+    """Catches `reset(seed=-1)` failing with numpy's SeedSequence message that does not say
+    which argument was wrong, a float or bool seed silently accepted, and a refused reset that
+    has already changed the episode."""
+    e = _ready()
+    e.step(_zeros(e))
+    before, step_before = e.core.state.phys.copy(), e.core.state.step.copy()
+    with pytest.raises(err, match="seed"):
+        e.reset(seed=seed)
+    np.testing.assert_array_equal(e.core.state.phys, before)
+    np.testing.assert_array_equal(e.core.state.step, step_before)
+    with pytest.raises(err, match="seed"):
+        Core(make_config("keep-v0"), 2).reset([0, seed])
+
+
 def test_reset_accepts_unknown_options():
     """Catches reset rejecting options (the PettingZoo API test passes {'options': 1})."""
     e = make_env()

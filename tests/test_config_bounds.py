@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from uuv_env import EnvConfig, make_env
-from uuv_env.config import DELAY_RING_LIMIT_BYTES, MAX_SUBSTEPS, MAX_VEHICLES, MIN_RENDER_SIZE
+from uuv_env.config import (DELAY_RING_LIMIT_BYTES, MAX_BATCH_BYTES, MAX_STEP_SUBSTEPS, MAX_SUBSTEPS,
+                            MAX_VEHICLES, MIN_RENDER_SIZE)
 from uuv_env.core import Core
 from uuv_env.env import make_config
 
@@ -47,6 +48,8 @@ REJECTED = [
     (dict(render_mode=1), "render_mode"),
     (dict(obs_frame=None), "obs_frame"),
     (dict(cost=b"distance"), "cost"),
+    (dict(decision_period=600.0), "decision_period"),  # one step = 6,000 control periods
+    (dict(decision_period=0.5, dt=1e-4), "dt"),  # 5 control periods x 1000 substeps
 ]
 
 
@@ -145,3 +148,59 @@ def test_real_actions_of_every_numeric_type_are_accepted():
     for p in payloads:
         env.step({a: p for a in env.agents})
     env.core.check_actions(np.zeros((1, env.core.n, 2), np.float32))
+
+
+def test_decision_cost_bound_is_inclusive():
+    """Catches the step-cost bound rejecting its own limit: MAX_STEP_SUBSTEPS substeps per
+    step, as control periods of a decision or as RK4 substeps of a control period."""
+    assert make_config("keep-v0", decision_period=0.1 * MAX_STEP_SUBSTEPS).decision_steps == MAX_STEP_SUBSTEPS
+    cfg = make_config("keep-v0", decision_period=0.5, dt=0.5 / MAX_STEP_SUBSTEPS)
+    assert cfg.decision_steps * cfg.substeps == MAX_STEP_SUBSTEPS
+
+
+@pytest.mark.parametrize("num_envs", [10**9, 2**62])
+def test_num_envs_beyond_the_memory_bound_is_refused_fast(num_envs):
+    """Catches a batch size with no bound (10**9 environments used to raise a raw MemoryError
+    after trying to allocate): a ValueError naming num_envs and the largest accepted value,
+    before anything is allocated."""
+    from uuv_env.vector import UUVVecEnv
+
+    t0 = time.perf_counter()
+    for build in (lambda: Core(make_config("keep-v0"), num_envs),
+                  lambda: UUVVecEnv("keep-v0", num_envs=num_envs)):
+        with pytest.raises(ValueError, match="num_envs.*MAX_BATCH_BYTES"):
+            build()
+    assert time.perf_counter() - t0 < 1.0
+    cfg = make_config("keep-large-v1")
+    most = int(MAX_BATCH_BYTES // cfg.batch_bytes(1))
+    assert cfg.batch_bytes(most) <= MAX_BATCH_BYTES < cfg.batch_bytes(most + 1)
+    with pytest.raises(ValueError, match=f"num_envs <= {most}"):
+        Core(cfg, most + 1)
+    with pytest.raises(ValueError, match="num_envs"):
+        Core(cfg, True)
+
+
+def test_batch_estimate_bounds_the_measured_peak():
+    """Catches EnvConfig.batch_bytes falling below what a batch really takes (the bound would
+    then let through batches that do not fit): traced peak of a reset and three steps."""
+    import tracemalloc
+
+    for name in ("keep-v0", "keep-large-v1", "obstacle-real-v1"):
+        cfg = make_config(name)
+        tracemalloc.start()
+        core = Core(cfg, 8)
+        core.reset(0)
+        for _ in range(3):
+            core.step(np.zeros((8, cfg.num_vehicles, 2)))
+        peak = tracemalloc.get_traced_memory()[1]
+        tracemalloc.stop()
+        assert peak <= cfg.batch_bytes(8), (name, peak, cfg.batch_bytes(8))
+
+
+def test_ring_limit_error_names_the_sound_speed():
+    """Catches the delay-ring error of a TDMA scenario listing seven fields but not
+    sound_speed, the one set to 1e-300 (the travel time is what made the ring huge)."""
+    with pytest.raises(ValueError, match="sound_speed=1e-300"):
+        make_config("obstacle-real-v1", sound_speed=1e-300)
+    with pytest.raises(ValueError, match="sound_speed=1e-300"):
+        make_config("keep-v0", delay="acoustic", sound_speed=1e-300)

@@ -227,3 +227,18 @@ def test_pinning_baseline_is_a_grid_policy_and_beats_coupled_consensus_on_keep_v
                    overrides=dict(max_cycles=600), out=None, progress=False)
     err = {r["policy"]: r["formation_error_mean_mean"] for r in res.rows}
     assert err["pinning"] < 0.6 * err["consensus"]
+
+
+def test_compare_set_scenario_refuses_clearly_and_set_max_cycles_works(capsys):
+    """Catches `compare models/keep-v1 --set scenario=reform-v1` (and `--set max_cycles=...`)
+    crashing with a TypeError from a keyword given twice: another scenario is refused with a
+    usage error naming it, the run's own scenario and max_cycles are accepted."""
+    pytest.importorskip("stable_baselines3")
+    from baselines.evaluation.compare import main as compare_main
+
+    with pytest.raises(SystemExit) as stop:
+        compare_main(["models/keep-v1", "--set", "scenario=reform-v1", "--seeds", "2"])
+    assert stop.value.code == 2 and "scenario='reform-v1'" in capsys.readouterr().err
+    res = compare_main(["models/keep-v1", "--set", "scenario=keep-v1", "--set", "max_cycles=10",
+                        "--seeds", "2"])
+    assert res["overrides"] == {"max_cycles": 10} and res["learned"]["formation_error_mean"]["finite"] == 2

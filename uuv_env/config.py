@@ -25,8 +25,8 @@ from .link import LOSS_MODELS, MEDIUM_ACCESS, link_max_delay, modem_params, vali
 
 __all__ = ["EnvConfig", "DELAY_MODELS", "TOPOLOGIES", "ACTION_MODES", "RENDER_MODES", "OBS_FRAMES",
            "REFERENCE_ACCESS", "CURRENT_MODELS", "PAPER_LEADERS", "MEDIUM_ACCESS", "LOSS_MODELS",
-           "SHAPINGS", "MAX_SUBSTEPS", "MAX_VEHICLES", "DELAY_RING_LIMIT_BYTES", "MIN_RENDER_SIZE",
-           "MAX_CYCLES_LIMIT"]
+           "SHAPINGS", "MAX_SUBSTEPS", "MAX_STEP_SUBSTEPS", "MAX_VEHICLES", "DELAY_RING_LIMIT_BYTES",
+           "MAX_BATCH_BYTES", "MIN_RENDER_SIZE", "MAX_CYCLES_LIMIT"]
 
 DELAY_MODELS = ("none", "constant", "uniform", "acoustic")
 TOPOLOGIES = ("complete", "ring", "leader_follower", "range", "given")
@@ -53,6 +53,14 @@ MAX_VEHICLES = 256
 #: Upper bound of the memory the delayed-message ring (and the copy of held messages older than
 #: it) may take per environment, in bytes; :meth:`EnvConfig.delay_ring_bytes` estimates it.
 DELAY_RING_LIMIT_BYTES = 256 * 2**20
+#: RK4 substeps one env step may cost: ``decision_steps x substeps`` (a decision holds the
+#: action for ``decision_period / control_period`` control periods of ``control_period / dt``
+#: substeps each). The same budget as :data:`MAX_SUBSTEPS`: one step at most about 1000x the
+#: default step.
+MAX_STEP_SUBSTEPS = 1000
+#: Memory (bytes) a batch of environments may take, estimated by :meth:`EnvConfig.batch_bytes`;
+#: ``uuv_env.core.Core`` refuses a larger ``num_envs`` before allocating anything.
+MAX_BATCH_BYTES = 8 * 2**30
 #: Smallest frame the renderer draws (``uuv_env.render.Renderer`` needs >= 96 x 96 px).
 MIN_RENDER_SIZE = 96
 #: Largest ``max_cycles``: the step counter is an int32.
@@ -322,14 +330,24 @@ class EnvConfig:
         ring = 1 << int(math.ceil(math.log2(depth + _RING_MARGIN)))
         return float((ring * n + n * n) * _MESSAGE_BYTES)
 
+    def batch_bytes(self, num_envs: int) -> float:
+        """Upper estimate of the peak memory (bytes) of ``num_envs`` environments of this config
+        in ``uuv_env.core.Core``: per environment the delay ring and its held copy (1.5 x
+        :meth:`delay_ring_bytes` with the step's temporaries), the O(N^2) link and observation
+        arrays (100 bytes per vehicle pair) and the per-vehicle state (1500 bytes). Measured
+        peaks: 34 KiB per environment of keep-v0 (estimate 38), 1.4 MiB of keep-large-v1 (1.9)."""
+        n = int(self.num_vehicles)
+        return float(num_envs) * (1.5 * self.delay_ring_bytes() + 100.0 * n * n + 1500.0 * n)
+
     def _check_delay_ring(self) -> None:
         need = self.delay_ring_bytes()
         if need <= DELAY_RING_LIMIT_BYTES:
             return
         fields_ = {"delay": self.delay, "delay_time": self.delay_time}
         if self.delay_model == "acoustic":
-            fields_.update(delay_jitter=self.delay_jitter, acoustic_max_range=self.acoustic_max_range,
-                           sound_speed=self.sound_speed)
+            fields_.update(delay_jitter=self.delay_jitter)
+        if self.delay_model == "acoustic" or self.medium_access != "broadcast":  # travel time
+            fields_.update(acoustic_max_range=self.acoustic_max_range, sound_speed=self.sound_speed)
         if self.modem is not None:
             fields_.update(modem=self.modem, message_bits=self.message_bits,
                            medium_access=self.medium_access)
@@ -350,6 +368,14 @@ class EnvConfig:
                 raise _bad("decision_period", self.decision_period,
                            f"None or a whole multiple of control_period={self.control_period} "
                            f"(ratio is {ratio:.6g})")
+            cost = self.decision_steps * self.substeps
+            if cost > MAX_STEP_SUBSTEPS:
+                raise ValueError(
+                    f"EnvConfig.decision_period={self.decision_period!r}, control_period="
+                    f"{self.control_period!r}, dt={self.dt!r}: one step would be {self.decision_steps} "
+                    f"control periods x {self.substeps} RK4 substeps = {cost} substeps; expected at "
+                    f"most MAX_STEP_SUBSTEPS = {MAX_STEP_SUBSTEPS} (decision_period <= "
+                    f"{MAX_STEP_SUBSTEPS // self.substeps * self.control_period:.6g} s here)")
         if self.shaping not in SHAPINGS:
             raise _bad("shaping", self.shaping, f"one of {SHAPINGS}")
         _finite("shaping_weight", self.shaping_weight, 0.0, 1e6)

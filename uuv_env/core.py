@@ -32,7 +32,7 @@ import numpy as np
 
 from . import kernels, navigation
 from .channel import AcousticChannel
-from .config import EnvConfig
+from .config import MAX_BATCH_BYTES, EnvConfig
 from .events import ReformEvents
 from .infos import UNSET, reason_code
 from .kinematics import Kinematics
@@ -49,7 +49,7 @@ from .sonar import Sonar
 if TYPE_CHECKING:
     from .render import RenderView
 
-__all__ = ["Core", "CoreState", "StepResult"]
+__all__ = ["Core", "CoreState", "StepResult", "check_num_envs", "check_seed"]
 
 
 @dataclass
@@ -85,6 +85,31 @@ class StepResult:
     reason: list[str]  # per env: "" or why it terminated
 
 
+def check_num_envs(config: EnvConfig, num_envs: Any) -> None:
+    """Refuse a batch size that is not a positive integer or whose estimated memory
+    (:meth:`EnvConfig.batch_bytes`) exceeds :data:`uuv_env.config.MAX_BATCH_BYTES`."""
+    if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, (bool, np.bool_)) or num_envs < 1:
+        raise ValueError(f"num_envs={num_envs!r}: expected an integer >= 1")
+    need = config.batch_bytes(int(num_envs))
+    if need > MAX_BATCH_BYTES:
+        most = int(MAX_BATCH_BYTES // config.batch_bytes(1))
+        raise ValueError(f"num_envs={num_envs!r}: {num_envs} environments x {config.num_vehicles} vehicles "
+                         f"would need about {need / 2**30:.3g} GiB (EnvConfig.batch_bytes); expected at most "
+                         f"MAX_BATCH_BYTES = {MAX_BATCH_BYTES // 2**30} GiB, i.e. num_envs <= {most} "
+                         "for this config")
+
+
+def check_seed(seed: Any, name: str = "seed") -> None:
+    """Refuse a reset seed that is neither None nor a non-negative integer, naming it."""
+    if seed is None:
+        return
+    if not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_)):
+        raise TypeError(f"{name}={seed!r}: expected None or a non-negative integer")
+    if seed < 0:
+        raise ValueError(f"{name}={seed!r}: expected None or a non-negative integer "
+                         "(numpy's SeedSequence takes no negative seeds)")
+
+
 class Core:
     """Batched UUV formation simulator.
 
@@ -101,8 +126,7 @@ class Core:
 
     def __init__(self, config: EnvConfig, num_envs: int = 1, scenario: Scenario | None = None,
                  reward_terms: Sequence[RewardTerm] | None = None):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: expected an integer >= 1")
+        check_num_envs(config, num_envs)
         self.config = config
         self.scenario = scenario or get_scenario(config.scenario)
         self.num_envs = int(num_envs)
@@ -182,6 +206,8 @@ class Core:
         seeds = list(seeds)
         if len(seeds) != b_all:
             raise ValueError(f"seeds has {len(seeds)} entries: expected {b_all}")
+        for b, s in enumerate(seeds):
+            check_seed(s, "seed" if b_all == 1 else f"seed of environment {b}")
         if self.state is None:
             self.state = self._empty_state()
         for b in np.flatnonzero(mask):

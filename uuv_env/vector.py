@@ -53,7 +53,7 @@ from stable_baselines3.common.vec_env import VecEnv
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvIndices, VecEnvStepReturn
 
 from .config import EnvConfig
-from .core import Core  # noqa: F401  (re-exported for callers that type against it)
+from .core import Core, check_seed  # noqa: F401  (Core: re-exported for callers that type against it)
 from .decision import make_core
 from .env import make_config
 
@@ -97,6 +97,7 @@ class UUVVecEnv(VecEnv):
         """
         if seed is None:
             seed = int(np.random.SeedSequence().generate_state(1)[0])
+        check_seed(seed)
         seed = int(seed)
         self._env_seeds = [seed + b for b in range(self.batch_size)]
         self._seeds = [seed + int(b) for b in self.slot_env]

@@ -37,9 +37,16 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     model, config, stats = load_trained(run)
     residual = residual_of(_resolve_path(run))
     overrides = dict(overrides or {})
+    if "scenario" in overrides:
+        wanted = overrides.pop("scenario")
+        if wanted != config.scenario:
+            raise ValueError(f"--set scenario={wanted!r}: {run} was trained on {config.scenario!r}, and a "
+                             "run is compared on its own scenario (another scenario's defaults, "
+                             "formations and observation layout are not what the policy learned); "
+                             f"compare a run trained on {wanted!r} instead")
     config = config.with_overrides(**overrides)
     learned = evaluate_deterministic(model, config, seeds, stats, residual)["per_seed"]
-    base = make_config(config.scenario, max_cycles=config.max_cycles, **overrides)
+    base = make_config(config.scenario, **{"max_cycles": config.max_cycles, **overrides})
     cons = run_batched(make_policy("consensus", base), base, list(seeds)).summary
     out: dict[str, Any] = {"run": str(run), "seeds": list(seeds), "overrides": overrides,
                            "learned_label": LABEL if residual is not None else "learned"}
@@ -75,8 +82,11 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     import torch
 
     torch.set_num_threads(1)
-    res = compare_with_consensus(args.run, range(args.first, args.first + args.seeds),
-                                 parse_overrides(args.overrides))
+    try:
+        res = compare_with_consensus(args.run, range(args.first, args.first + args.seeds),
+                                     parse_overrides(args.overrides))
+    except ValueError as e:  # a bad --set or run folder: a message, not a traceback
+        p.error(str(e))
     print(json.dumps(res, indent=1))
     return res
 
