@@ -11,7 +11,7 @@ of a run: episode metrics and the wall-time limit.
 
 from __future__ import annotations
 
-import json
+import re
 import shutil
 import signal
 import time
@@ -21,16 +21,35 @@ from typing import Any
 import numpy as np
 
 from baselines.learning.model_io import is_legacy_folder, is_model_folder
-from baselines.learning.run_files import MANIFEST, RunFileError, verify_manifest
+from baselines.learning.run_files import (LOCK, MANIFEST, TEMP_PATTERN, RunFileError, RunLock, read_json,
+                                          safe_dir, verify_manifest)
+from baselines.learning.train_state import STATE_JSON, STATE_TENSORS
 
-__all__ = ["StopOnSignal", "checkpoint_callback", "latest_checkpoint", "ResumePoint",
-           "resume_point", "prepare_out", "RUN_ENTRIES"]
+__all__ = ["StopOnSignal", "StopTraining", "checkpoint_callback", "latest_checkpoint", "ResumePoint",
+           "resume_point", "check_out", "prepare_out", "open_run_folder", "clean_incomplete",
+           "prune_checkpoints", "RUN_ENTRIES", "CHECKPOINT_ENTRIES", "DEFAULT_KEEP"]
 
-#: what a run folder may hold: ``--overwrite`` deletes these and refuses to touch anything else
+#: what a run folder may hold: ``--overwrite`` deletes these (and refuses if anything else is there)
 RUN_ENTRIES = ("config.json", "run.json", "train_info.json", "model.json", "weights.safetensors",
                "vecnormalize.json", "replay_buffer.safetensors", MANIFEST, "checkpoints", "tb",
                "model.zip", "vecnormalize.pkl", "replay_buffer.pkl", "learning_curve.csv",
-               "learning_curve.png")
+               "learning_curve.png", "README.md", LOCK)
+#: what a ``checkpoints/step_K`` folder may hold
+CHECKPOINT_ENTRIES = ("config.json", "model.json", "weights.safetensors", "vecnormalize.json",
+                      "replay_buffer.safetensors", "progress.json", STATE_JSON, STATE_TENSORS, MANIFEST)
+#: checkpoints kept by default (``--keep-checkpoints``): the newest few, so that one damaged
+#: checkpoint still leaves an older one to resume from, without filling the disk
+DEFAULT_KEEP = 3
+_STEP = re.compile(r"^step_\d+$")
+_TB_FILE = re.compile(r"^events\.out\.tfevents\.")
+
+
+class StopTraining(Exception):
+    """Raised by the checkpoint callback at a rollout boundary to end ``learn`` there."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
 
 
 class StopOnSignal:
@@ -61,21 +80,36 @@ class StopOnSignal:
             signal.signal(s, old)
 
 
-def checkpoint_callback(save: Any, every: int, stop: StopOnSignal):
-    """An SB3 callback calling ``save("periodic")`` each ``every`` timesteps and stopping
-    ``learn`` (returning False) once ``stop`` has seen a signal."""
+def checkpoint_callback(save: Any, every: int, last: int, stop: StopOnSignal, time_limit: float | None = None):
+    """An SB3 callback that acts only at rollout boundaries (the start of a rollout, after the
+    previous rollout's update): ``save("periodic", position)`` once ``every`` timesteps have
+    passed since the periodic checkpoint at ``last``; on a signal seen by ``stop``,
+    ``save(signal_name, last)`` and :class:`StopTraining`; past ``time_limit`` seconds,
+    :class:`StopTraining` alone. A stop therefore never leaves a partly collected, unlearned
+    rollout counted in ``num_timesteps``, and the checkpoints of a resumed run fall where the
+    uninterrupted run's do."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class Checkpoints(BaseCallback):
         def _on_training_start(self) -> None:
-            self.last = self.num_timesteps
+            self.start, self.last, self.t0 = self.num_timesteps, last, time.perf_counter()
+
+        def _on_rollout_start(self) -> None:
+            n = self.num_timesteps
+            if n == self.start:  # the state this learn() started from is saved already
+                return
+            periodic = every > 0 and n - self.last >= every
+            if periodic:
+                self.last = n
+            if stop.signal_name is not None:
+                save(stop.signal_name, self.last)
+                raise StopTraining(stop.signal_name)
+            if periodic:
+                save("periodic", self.last)
+            if time_limit is not None and time.perf_counter() - self.t0 >= time_limit:
+                raise StopTraining("time limit")
 
         def _on_step(self) -> bool:
-            if stop.signal_name is not None:
-                return False
-            if every > 0 and self.num_timesteps - self.last >= every:
-                self.last = self.num_timesteps
-                save("periodic")
             return True
 
     return Checkpoints()
@@ -119,12 +153,10 @@ class ResumePoint:
 
 
 def _json(path: Path) -> dict[str, Any]:
-    try:
-        return json.loads(path.read_text())
-    except FileNotFoundError:
-        raise RunFileError(f"{path} is missing") from None
-    except ValueError as e:
-        raise RunFileError(f"{path}: not valid JSON ({e})") from None
+    data = read_json(path)
+    if not isinstance(data, dict):
+        raise RunFileError(f"{path}: expected a JSON object")
+    return data
 
 
 def resume_point(path: Path) -> ResumePoint:
@@ -148,38 +180,131 @@ def resume_point(path: Path) -> ResumePoint:
     return ResumePoint(ckpt, path, False, False, {**_json(path / "run.json"), **_json(ckpt / "progress.json")})
 
 
-def prepare_out(out: Path, overwrite: bool) -> None:
-    """Refuse an existing non-empty ``out`` unless ``overwrite``; with it, delete the run
-    files (:data:`RUN_ENTRIES`) and refuse if anything else is there."""
+def _foreign(out: Path) -> list[str]:
+    """Entries of the run folder ``out`` (relative paths, dot-entries included) that are not
+    run files: what ``--overwrite`` must not delete."""
+    bad: list[str] = []
+    for p in sorted(out.iterdir()):
+        if TEMP_PATTERN.match(p.name) and not p.is_dir():
+            continue
+        if p.name not in RUN_ENTRIES:
+            bad.append(p.name)
+        elif p.name == "checkpoints" and p.is_dir() and not p.is_symlink():
+            for step in sorted(p.iterdir()):
+                if not _STEP.match(step.name) or step.is_symlink() or not step.is_dir():
+                    bad.append(f"checkpoints/{step.name}")
+                    continue
+                bad += [f"checkpoints/{step.name}/{f.name}" for f in sorted(step.iterdir())
+                        if not ((f.name in CHECKPOINT_ENTRIES or TEMP_PATTERN.match(f.name))
+                                and f.is_file() and not f.is_symlink())]
+        elif p.name == "tb" and p.is_dir() and not p.is_symlink():
+            for sub in sorted(p.iterdir()):
+                if sub.is_symlink() or not sub.is_dir():
+                    bad.append(f"tb/{sub.name}")
+                    continue
+                bad += [f"tb/{sub.name}/{f.name}" for f in sorted(sub.iterdir())
+                        if not (_TB_FILE.match(f.name) and f.is_file() and not f.is_symlink())]
+    return bad
+
+
+def check_out(out: Path, overwrite: bool) -> None:
+    """Refuse ``--out`` when it is a symlink or a file, or holds anything without
+    ``overwrite``, or holds anything but run files (dot-entries included) with it. Reads only."""
     if out.is_symlink():
         raise RunFileError(f"--out {out} is a symlink: refusing to write through it")
     if not out.exists():
         return
     if not out.is_dir():
         raise RunFileError(f"--out {out} exists and is not a directory")
-    entries = sorted(p.name for p in out.iterdir())
+    entries = sorted(p.name for p in out.iterdir() if p.name != LOCK)
     if not entries:
         return
     if not overwrite:
         raise RunFileError(f"--out {out} is not empty ({', '.join(entries[:5])}"
                            f"{', ...' if len(entries) > 5 else ''}): pass --overwrite to replace "
                            "the run there, or --resume to continue it")
-    foreign = [e for e in entries if e not in RUN_ENTRIES and not e.startswith(".")]
+    foreign = _foreign(out)
     if foreign:
-        raise RunFileError(f"--overwrite {out}: it holds files that are not run files ({foreign}); "
-                           "refusing to delete them")
-    for e in entries:
-        p = out / e
+        raise RunFileError(f"--overwrite {out}: it holds files that are not run files "
+                           f"({', '.join(foreign[:8])}{', ...' if len(foreign) > 8 else ''}); "
+                           "refusing to delete them: move them away first")
+
+
+def prepare_out(out: Path, overwrite: bool) -> None:
+    """:func:`check_out`, then (with ``overwrite``) delete the run files, keeping the lock."""
+    check_out(out, overwrite)
+    if not out.exists():
+        return
+    for p in sorted(out.iterdir()):
+        if p.name == LOCK:
+            continue
         if p.is_dir() and not p.is_symlink():
             shutil.rmtree(p)
         else:
             p.unlink()
 
 
-def progress(timesteps: int, wall_s: float, total_wall_s: float, reason: str) -> dict[str, Any]:
-    """The ``progress.json`` of a checkpoint."""
+def clean_incomplete(run: Path) -> list[str]:
+    """Delete what a killed run left half written: temporary files of the atomic writes (in the
+    run folder and its checkpoints) and checkpoint folders without a manifest that hold only
+    checkpoint files. Only under the run's lock (no live writer). Returns what was deleted."""
+    run, gone = Path(run), []
+    folders = [run, *(p for p in (run / "checkpoints").glob("step_*") if p.is_dir() and not p.is_symlink())]
+    for folder in folders:
+        for f in folder.iterdir():
+            if TEMP_PATTERN.match(f.name) and (f.is_file() or f.is_symlink()):
+                f.unlink()
+                gone.append(str(f.relative_to(run)))
+    for folder in folders[1:]:
+        if not (folder / MANIFEST).exists() and all(
+                f.name in CHECKPOINT_ENTRIES and f.is_file() and not f.is_symlink() for f in folder.iterdir()):
+            shutil.rmtree(folder)
+            gone.append(str(folder.relative_to(run)))
+    return gone
+
+
+def prune_checkpoints(run: Path, keep: int) -> list[str]:
+    """Keep the newest ``keep`` complete checkpoints of ``run`` and delete the older ones
+    (only folders that hold checkpoint files alone). Returns the deleted names."""
+    done = sorted((p for p in (Path(run) / "checkpoints").glob("step_*")
+                   if p.is_dir() and not p.is_symlink() and (p / MANIFEST).is_file()), key=_step_of)
+    gone = []
+    for folder in done[:max(len(done) - max(int(keep), 1), 0)]:
+        if all(f.name in CHECKPOINT_ENTRIES and f.is_file() and not f.is_symlink() for f in folder.iterdir()):
+            shutil.rmtree(folder)
+            gone.append(folder.name)
+    return gone
+
+
+def open_run_folder(out: Path, overwrite: bool, in_place: bool) -> RunLock:
+    """Lock ``out`` for a run and make it ready: refused as :func:`check_out` says (before the
+    lock file is created, so a refused folder is left untouched), locked (a second run into it
+    fails naming the holder's pid), then, under the lock, checked again and cleared
+    (``overwrite``) or, for an in-place resume, cleaned of a killed run's leftovers. The
+    caller releases the returned lock when the run ends."""
+    out = Path(out)
+    if not in_place and not (out / LOCK).exists():
+        check_out(out, overwrite)
+    safe_dir(out)
+    lock = RunLock(out).acquire()
+    try:
+        if in_place:
+            clean_incomplete(out)
+        else:
+            prepare_out(out, overwrite)
+    except BaseException:
+        lock.release()
+        raise
+    return lock
+
+
+def progress(timesteps: int, wall_s: float, total_wall_s: float, reason: str,
+             last_periodic: int | None = None) -> dict[str, Any]:
+    """The ``progress.json`` of a checkpoint (``last_periodic``: the position of the newest
+    periodic checkpoint, from which a resumed run counts its checkpoint interval)."""
     return {"timesteps": int(timesteps), "wall_time_s": round(wall_s, 2),
             "total_wall_time_s": round(total_wall_s, 2), "reason": reason,
+            "last_periodic": int(timesteps if last_periodic is None else last_periodic),
             "written_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
 
 
@@ -223,17 +348,3 @@ def _episode_metrics_callback(echo: bool = False):
                 self.values = {k: [] for k in self.KEYS}
 
     return EpisodeMetrics()
-
-
-def _time_limit_callback(seconds: float):
-    """Stops ``learn`` once ``seconds`` of wall time have passed since training started."""
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    class TimeLimit(BaseCallback):
-        def _on_training_start(self) -> None:
-            self.t0 = time.perf_counter()
-
-        def _on_step(self) -> bool:
-            return time.perf_counter() - self.t0 < seconds
-
-    return TimeLimit()

@@ -121,10 +121,12 @@ def vecnormalize_from_dict(data: dict[str, Any], venv: Any, training: bool = Fal
 # ------------------------------------------------------------------ save
 def save_model_folder(folder: Path, model: Any, algo: str, hyperparams: dict[str, Any],
                       config_json: dict[str, Any], num_envs: int, vecnormalize: Any = None,
-                      replay_buffer: bool = False, extra: dict[str, Any] | None = None) -> Path:
+                      replay_buffer: bool = False, extra: dict[str, Any] | None = None,
+                      train_state: bool = False) -> Path:
     """Write ``model`` (and normalisation, optionally SAC's replay buffer) into ``folder`` in
     the format of the module docstring, then its manifest. ``extra`` adds JSON files
-    (name -> object), e.g. ``train_info.json``."""
+    (name -> object), e.g. ``train_info.json``; ``train_state`` adds the generators and the
+    environment's state of an exact resume (:mod:`baselines.learning.train_state`)."""
     from safetensors.torch import save_file
 
     folder = Path(folder)
@@ -152,6 +154,10 @@ def save_model_folder(folder: Path, model: Any, algo: str, hyperparams: dict[str
         _save_replay_buffer(folder / "replay_buffer.safetensors", model.replay_buffer)
     for name, obj in (extra or {}).items():
         atomic_write_json(folder / name, obj)
+    if train_state:
+        from baselines.learning.train_state import save_train_state
+
+        save_train_state(folder, model)
     atomic_write_json(folder / "model.json", meta)
     write_manifest(folder)
     return folder

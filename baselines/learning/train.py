@@ -69,19 +69,21 @@ from baselines.learning.algorithms import make_model as _make_model
 from baselines.learning.recipes import add_recipe_arguments, resolve_settings
 from baselines.learning.residual import LABEL as RESIDUAL_LABEL
 from baselines.learning.residual import ResidualSpec, ResidualVecEnv, zero_action_head
-from baselines.learning.checkpoints import (ResumePoint, StopOnSignal, _episode_metrics_callback,
-                                            _time_limit_callback, checkpoint_callback, latest_checkpoint,
-                                            prepare_out, progress, resume_point)
-from baselines.learning.model_io import (is_legacy_folder, is_model_folder, load_legacy, load_model_folder,
-                                         save_model_folder, untrusted)
+from baselines.learning.checkpoints import (DEFAULT_KEEP, ResumePoint, StopOnSignal, StopTraining,
+                                            _episode_metrics_callback, _step_of, checkpoint_callback,
+                                            latest_checkpoint, open_run_folder, progress, prune_checkpoints,
+                                            resume_point)
+from baselines.learning.model_io import save_model_folder, untrusted
+from baselines.learning.resume import load_trained, resolve_path, resume_model, settings_of
 from baselines.learning.run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
-from baselines.learning.run_files import RunFileError, atomic_write_json, safe_dir, verify_manifest
+from baselines.learning.run_files import atomic_write_json, read_json
+from baselines.learning.train_state import has_train_state, load_train_state
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["train", "load_trained", "config_to_dict", "config_from_dict", "parse_overrides",
            "make_training_env", "TrainingInterrupted", "main"]
 
-REPO = Path(__file__).resolve().parents[2]
+_resolve_path = resolve_path  # the name other modules import
 
 
 
@@ -122,42 +124,6 @@ class TrainingInterrupted(Exception):
         self.signal_name, self.checkpoint, self.timesteps = signal_name, checkpoint, timesteps
 
 
-def _settings(point: ResumePoint) -> dict[str, Any]:
-    """algo, num_envs, normalize and hyper-parameters of the run ``point`` resumes."""
-    src = point.source / "model.json" if not point.legacy else point.source / "train_info.json"
-    meta = json.loads(src.read_text())
-    return {"algo": meta["algo"], "num_envs": int(meta["num_envs"]), "normalize": bool(meta["normalize"]),
-            "hyperparams": dict(meta["hyperparams"])}
-
-
-def _resume_model(point: ResumePoint, algo: str, config: EnvConfig, num_envs: int, normalize: bool,
-                  tensorboard: str | None, trust: bool, residual: ResidualSpec | None = None):
-    """The model and (normalising) vector env to continue from ``point``; replay-buffer flag."""
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
-
-    venv = VecMonitor(ResidualVecEnv(config, num_envs, residual))
-    if not point.legacy:
-        model, _, stats = load_model_folder(point.source, venv=venv, training=True,
-                                            load_replay_buffer=True, tensorboard_log=tensorboard)
-        loaded = algo == "sac" and (point.source / "replay_buffer.safetensors").is_file()
-        return model, stats if stats is not None else venv, loaded
-    if not trust:
-        raise untrusted(point.source / "model.zip")
-    pkl = point.source / "vecnormalize.pkl"
-    if normalize:
-        if not pkl.is_file():
-            raise RunFileError(f"{pkl} is missing, and the run was trained with normalisation")
-        venv = VecNormalize.load(str(pkl), venv)
-        venv.training = True  # keep updating the statistics, as in the parent run
-    model, _ = load_legacy(point.source / "model.zip", config, None, True, algo, env=venv,
-                           tensorboard_log=tensorboard)
-    loaded = False
-    if algo == "sac" and (point.source / "replay_buffer.pkl").exists():
-        model.load_replay_buffer(point.source / "replay_buffer.pkl")
-        loaded = True
-    return model, venv, loaded
-
-
 def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_000, num_envs: int = 8,
           seed: int = 0, out: str | Path | None = "runs/run", overrides: dict[str, Any] | None = None,
           normalize: bool = True, tensorboard: bool = False, checkpoint_every: int = 0,
@@ -166,7 +132,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
           time_limit: float | None = None, resume: str | Path | None = None,
           save_replay_buffer: bool = False, overwrite: bool = False, trust: bool = False,
           curves: bool = True, eval_seeds: tuple[int, ...] = tuple(range(1000, 1008)),
-          residual: ResidualSpec | None = None) -> Path:
+          residual: ResidualSpec | None = None, keep_checkpoints: int = 0) -> Path:
     """Train ``algo`` on ``scenario`` and save everything into ``out``; returns ``out``.
 
     Args:
@@ -174,7 +140,11 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             (which deletes its run files, and refuses if anything else is there) or it is the
             unfinished run ``resume`` continues.
         overrides: EnvConfig fields (``action_mode`` defaults to ``"accel"`` here).
-        checkpoint_every: timesteps between checkpoints (0: a fifth of ``timesteps``).
+        checkpoint_every: timesteps between checkpoints (0: the run's own when resuming in
+            place, recorded in ``run.json``, else a fifth of ``timesteps``). Checkpoints are
+            written at rollout boundaries only, each with the train state of an exact resume.
+        keep_checkpoints: keep the newest this many checkpoints, deleting older ones (0: the
+            run's own when resuming in place, else :data:`DEFAULT_KEEP`).
         hyperparams: override :data:`DEFAULTS` of the algorithm.
         command: the command line recorded in ``train_info.json`` (default ``sys.argv``).
         print_metrics: print the episode-end metrics once per rollout.
@@ -205,9 +175,6 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
     Raises:
         TrainingInterrupted: SIGINT / SIGTERM arrived; a checkpoint was saved first.
     """
-    import torch
-    from stable_baselines3.common.callbacks import CallbackList
-
     if algo not in ALGOS:
         raise ValueError(f"algo={algo!r}: expected one of {ALGOS}")
     if tensorboard and importlib.util.find_spec("tensorboard") is None:
@@ -222,15 +189,35 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
     if in_place and point.finished:
         raise ValueError(f"--resume {resume}: that run finished; write the continuation into a "
                          "new --out directory, not the parent run")
-    if not in_place:
-        prepare_out(out, overwrite)
-    safe_dir(out)
+    lock = open_run_folder(out, overwrite, in_place)
+    try:
+        if in_place:  # the latest checkpoint now that no other run can be writing one
+            point = resume_point(Path(resume)) if point.source.parent.name != "checkpoints" else point
+        return _train_in(out, point, in_place, dict(
+            scenario=scenario, algo=algo, timesteps=timesteps, num_envs=num_envs, seed=seed,
+            overrides=overrides, normalize=normalize, tensorboard=tensorboard,
+            checkpoint_every=checkpoint_every, keep_checkpoints=keep_checkpoints,
+            progress_bar=progress_bar, hyperparams=hyperparams, command=command,
+            print_metrics=print_metrics, time_limit=time_limit, resume=resume,
+            save_replay_buffer=save_replay_buffer, trust=trust, curves=curves, eval_seeds=eval_seeds,
+            residual=residual))
+    finally:
+        lock.release()
+
+
+def _train_in(out: Path, point: ResumePoint | None, in_place: bool, a: dict[str, Any]) -> Path:
+    """The part of :func:`train` that runs with ``out`` locked."""
+    import torch
+    from stable_baselines3.common.callbacks import CallbackList
+
+    scenario, algo, seed, residual = a["scenario"], a["algo"], a["seed"], a["residual"]
+    timesteps, overrides = a["timesteps"], a["overrides"]
     parent_info = point.info if point is not None and not in_place else None
-    replay_loaded = False
-    tb = str(out / "tb") if tensorboard else None
+    replay_loaded, exact = False, False
+    tb = str(out / "tb") if a["tensorboard"] else None
     if point is not None:
-        saved = json.loads((point.source / "config.json").read_text())
-        settings = _settings(point)
+        saved = read_json(point.source / "config.json")
+        settings = settings_of(point)
         scenario, algo, hp = saved["scenario"], settings["algo"], settings["hyperparams"]
         num_envs, normalize = settings["num_envs"], settings["normalize"]
         config = config_from_dict(saved["config"])
@@ -241,13 +228,23 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             if extra:
                 raise ValueError(f"--resume: overrides {extra} differ from {point.source}/config.json")
         overrides = {k: _tuples(v) for k, v in saved["overrides"].items()}
-        model, venv, replay_loaded = _resume_model(point, algo, config, num_envs, normalize, tb, trust,
-                                                   residual)
-        model.set_random_seed(seed)  # reseeds the env: environment b starts from seed + b
-        model._last_obs = None  # the saved last observation belongs to the parent's env: reset
+        model, venv, replay_loaded = resume_model(point, algo, config, num_envs, normalize, tb, a["trust"],
+                                                  residual)
+        exact = in_place and has_train_state(point.source)
+        if exact:  # generators, loop state and the environment mid-episode: an exact resume
+            venv.reset()
+            load_train_state(point.source, model)
+        else:
+            if in_place:
+                warnings.warn(f"{point.source} holds no train state (written by an older version): the "
+                              "resumed run reseeds the environments and will not repeat the "
+                              "uninterrupted run exactly")
+            model.set_random_seed(seed)  # reseeds the env: environment b starts from seed + b
+            model._last_obs = None  # the saved last observation belongs to the parent's env: reset
     else:
+        num_envs, normalize = a["num_envs"], a["normalize"]
         overrides = {"action_mode": "accel", **(overrides or {})}
-        hp = {**DEFAULTS[algo], **(hyperparams or {})}
+        hp = {**DEFAULTS[algo], **(a["hyperparams"] or {})}
         if overrides.get("shaping", "none") != "none" and "shaping_gamma" not in overrides:
             overrides["shaping_gamma"] = float(hp["gamma"])  # Phi's discount = the learner's
         config = make_config(scenario, **overrides)
@@ -260,50 +257,62 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
         if residual is not None:
             zero_action_head(model)  # start as the scripted baseline
     timesteps_before = int(model.num_timesteps)
-    run_json = json.loads((out / "run.json").read_text()) if in_place else {}
+    run_json = read_json(out / "run.json") if in_place else {}
     target = int(run_json["timesteps_target"]) if in_place else timesteps_before + int(timesteps)
-    command = command or shlex.join([Path(sys.executable).name, "-m", "baselines.learning.train",
-                                      *sys.argv[1:]])
+    every = int(a["checkpoint_every"] or run_json.get("checkpoint_every") or max(int(timesteps) // 5, 1))
+    keep = int(a["keep_checkpoints"] or run_json.get("keep_checkpoints") or DEFAULT_KEEP)
+    last = int(point.info.get("last_periodic", timesteps_before)) if in_place else timesteps_before
+    command = a["command"] or shlex.join([Path(sys.executable).name, "-m", "baselines.learning.train",
+                                          *sys.argv[1:]])
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     if in_place:
         run_json.setdefault("resumes", []).append(
             {"checkpoint": str(point.source), "timesteps": timesteps_before, "command": command,
-             "seed": seed, "started_utc": started})
+             "seed": seed, "exact": exact, "started_utc": started})
     else:
         run_json = {"scenario": scenario, "algo": algo, "seed": seed, "num_envs": num_envs,
                     "normalize": normalize, "hyperparams": hp, "timesteps_target": target,
                     "command": command, "started_utc": started,
-                    "save_replay_buffer": bool(save_replay_buffer), "parent": None if point is None
+                    "save_replay_buffer": bool(a["save_replay_buffer"]), "parent": None if point is None
                     else str(point.source), "resumes": []}
         atomic_write_json(out / "config.json", saved)
+    run_json.update(checkpoint_every=every, keep_checkpoints=keep)
     atomic_write_json(out / "run.json", run_json)
     prior_wall = float(point.info.get("total_wall_time_s", point.info.get("wall_time_s", 0.0))) \
         if point is not None else 0.0
-    keep_buffer = bool(save_replay_buffer and algo == "sac")
+    keep_buffer = bool(run_json.get("save_replay_buffer", a["save_replay_buffer"]) and algo == "sac")
     t0 = time.perf_counter()
 
-    def save_checkpoint(reason: str) -> Path:
+    def save_checkpoint(reason: str, last_periodic: int) -> Path:
         wall = time.perf_counter() - t0
         folder = out / "checkpoints" / f"step_{int(model.num_timesteps):012d}"
-        return save_model_folder(folder, model, algo, hp, saved, num_envs, venv if normalize else None,
-                                 replay_buffer=keep_buffer, extra={"progress.json": progress(
-                                     model.num_timesteps, wall, prior_wall + wall, reason)})
+        saved_to = save_model_folder(
+            folder, model, algo, hp, saved, num_envs, venv if normalize else None, replay_buffer=keep_buffer,
+            train_state=True, extra={"progress.json": progress(model.num_timesteps, wall, prior_wall + wall,
+                                                               reason, last_periodic)})
+        prune_checkpoints(out, keep)
+        return saved_to
 
-    every = checkpoint_every or max(int(timesteps) // 5, 1)
-    metrics = _episode_metrics_callback(echo=print_metrics)
+    metrics = _episode_metrics_callback(echo=a["print_metrics"])
+    progress_bar = a["progress_bar"]
     if progress_bar and not _has_progress_bar_deps():
         warnings.warn("progress bar disabled: SB3's progress bar needs tqdm and rich "
                       "(pip install 'uuv-env[rl]')")
         progress_bar = False
     warnings.filterwarnings("ignore", message="rich is experimental")  # SB3's tqdm.rich bar
+    time_limit = a["time_limit"]
     with StopOnSignal() as stop:
-        callbacks = CallbackList([checkpoint_callback(save_checkpoint, every, stop), metrics,
-                                  *([_time_limit_callback(time_limit)] if time_limit else [])])
+        callbacks = CallbackList([checkpoint_callback(save_checkpoint, every, last, stop, time_limit), metrics])
         if target > timesteps_before:
-            model.learn(total_timesteps=target - timesteps_before, callback=callbacks,
-                        progress_bar=progress_bar, tb_log_name=algo, reset_num_timesteps=point is None)
+            try:
+                model.learn(total_timesteps=target - timesteps_before, callback=callbacks,
+                            progress_bar=progress_bar, tb_log_name=algo, reset_num_timesteps=point is None)
+            except StopTraining:
+                pass  # at a rollout boundary; a signal's checkpoint is written already
         if stop.signal_name is not None:
-            ckpt = save_checkpoint(stop.signal_name)
+            ckpt = latest_checkpoint(out)
+            if ckpt is None or _step_of(ckpt) != int(model.num_timesteps):
+                ckpt = save_checkpoint(stop.signal_name, last)  # the signal came in the last rollout
             venv.close()
             raise TrainingInterrupted(stop.signal_name, ckpt, int(model.num_timesteps))
         # finished: a signal from now on waits until the final files and manifest are written
@@ -315,6 +324,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             "timesteps_target": target, "timesteps": int(model.num_timesteps), "num_envs": num_envs,
             "num_slots": venv.num_envs, "normalize": normalize, "wall_time_s": round(wall, 2),
             "timesteps_per_s": round(done_now / wall, 1) if wall > 0 else None,
+            "n_updates": int(model._n_updates),
             "hyperparams": hp, "overrides": _jsonable(overrides), "started_utc": started,
             "residual": None if residual is None else residual.to_dict(),
             "policy_label": algo.upper() if residual is None else RESIDUAL_LABEL,
@@ -325,7 +335,7 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             "total_wall_time_s": round(wall + prior_wall, 2),
             "resumed_in_place_from": run_json.get("resumes", []),
             "parent": None if parent_info is None else {
-                "dir": str(resume), "command": parent_info.get("command"), "seed": parent_info.get("seed"),
+                "dir": str(a["resume"]), "command": parent_info.get("command"), "seed": parent_info.get("seed"),
                 "timesteps": parent_info.get("total_timesteps", parent_info.get("timesteps")),
                 "wall_time_s": parent_info.get("wall_time_s"), "started_utc": parent_info.get("started_utc"),
                 "parent": parent_info.get("parent")},
@@ -334,72 +344,17 @@ def train(scenario: str = "keep-v0", algo: str = "ppo", timesteps: int = 1_000_0
             "episode_metrics": metrics.history[-5:],
             "episode_metrics_history": metrics.history,
         }
-        if curves:
+        if a["curves"]:
             from baselines.learning.curves import run_figures
 
             label = algo if residual is None else RESIDUAL_LABEL
             info.update(run_figures(model, config, venv if normalize else None, metrics.history, out,
-                                    f"{scenario} {label}, seed {seed}", eval_seeds, residual))
+                                    f"{scenario} {label}, seed {seed}", a["eval_seeds"], residual))
         save_model_folder(out, model, algo, hp, saved, num_envs, venv if normalize else None,
                           replay_buffer=keep_buffer, extra={"train_info.json": info})
     venv.close()
     return out
 
-
-def _resolve_path(path: str | Path) -> Path:
-    """``path`` as given if it exists, else relative to the repository (``models/keep-v0``
-    works from any working directory)."""
-    p = Path(path)
-    if p.exists() or p.is_absolute():
-        return p
-    return REPO / p if (REPO / p).exists() else p
-
-
-def load_trained(path: str | Path, num_envs: int = 1, trust: bool = False):
-    """Load a run saved by :func:`train` (or one of its ``checkpoints/step_K`` folders).
-
-    Args:
-        path: the run folder; a relative path that does not exist in the working directory is
-            looked up in the repository (``load_trained("models/keep-v0")`` works anywhere).
-            A legacy folder (``model.zip``, ``vecnormalize.pkl``) or a ``.zip`` needs ``trust``.
-        num_envs: environments of the vector env the normalisation statistics are bound to.
-        trust: allow unpickling legacy SB3 files (they can run arbitrary code).
-
-    Returns:
-        ``(model, config, vecnormalize)``: the SB3 model (CPU), the exact :class:`EnvConfig` it
-        was trained on, and a ``VecNormalize`` (``training=False``, ``norm_reward=False``)
-        wrapping ``VecMonitor(UUVVecEnv)`` of that config (the training stack), or None if
-        trained without normalisation. ``vecnormalize.normalize_obs(obs)`` normalises raw
-        observations for ``model.predict``; the object also works as an evaluation env.
-
-    Raises:
-        RunFileError: a file is missing or changed (manifest), naming it.
-        UntrustedModelError: a pickle-based model without ``trust``.
-    """
-    run = _resolve_path(path)
-    if run.suffix == ".zip":
-        if not trust:
-            raise untrusted(run)
-        run = run.parent
-    if is_model_folder(run):
-        return load_model_folder(run, num_envs=num_envs)
-    if not is_legacy_folder(run):
-        ckpt = latest_checkpoint(run)
-        hint = f" (an unfinished run: its latest checkpoint is {ckpt})" if ckpt else ""
-        raise RunFileError(f"{run}: no model (model.json + config.json){hint}")
-    if not trust:
-        raise untrusted(run / "model.zip")
-    if (run / "manifest.json").is_file():
-        verify_manifest(run)
-    config = config_from_dict(json.loads((run / "config.json").read_text())["config"])
-    info = json.loads((run / "train_info.json").read_text()) if (run / "train_info.json").is_file() else {}
-    pkl = run / "vecnormalize.pkl"
-    if info.get("normalize") and not pkl.is_file():
-        raise RunFileError(f"{pkl} is missing, and {run / 'train_info.json'} says the model was "
-                           "trained with normalisation (its observations would be raw)")
-    model, stats = load_legacy(run / "model.zip", config, pkl if pkl.is_file() else None, True,
-                               info.get("algo"), num_envs=num_envs)
-    return model, config, stats
 
 # ------------------------------------------------------------------ command line
 def build_parser() -> argparse.ArgumentParser:
@@ -421,7 +376,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="EnvConfig override (repeatable); VALUE is parsed as JSON if it can be")
     p.add_argument("--no-normalize", action="store_true", help="do not wrap in VecNormalize")
     p.add_argument("--tensorboard", action="store_true", help="log to OUT/tb")
-    p.add_argument("--checkpoint-every", type=int, default=0, help="timesteps (0: timesteps / 5)")
+    p.add_argument("--checkpoint-every", type=int, default=0,
+                   help="timesteps between checkpoints (0: the run's own on --resume, else timesteps / 5)")
+    p.add_argument("--keep-checkpoints", type=int, default=0, metavar="K",
+                   help=f"keep the newest K checkpoints (0: the run's own on --resume, else {DEFAULT_KEEP})")
     p.add_argument("--no-progress-bar", action="store_true")
     p.add_argument("--print-metrics", action="store_true",
                    help="print the episode-end metrics once per rollout")
@@ -481,7 +439,8 @@ def main(argv: list[str] | None = None) -> Path:
                     hyperparams=hp, command=command, print_metrics=args.print_metrics,
                     time_limit=st.time_limit, resume=args.resume,
                     save_replay_buffer=args.save_replay_buffer, overwrite=args.overwrite,
-                    trust=args.trust_pickle, curves=not args.no_curves, residual=st.residual)
+                    trust=args.trust_pickle, curves=not args.no_curves, residual=st.residual,
+                    keep_checkpoints=args.keep_checkpoints)
     except TrainingInterrupted as stop:
         print(stop, file=sys.stderr, flush=True)
         raise SystemExit(130 if stop.signal_name == "SIGINT" else 143) from None
