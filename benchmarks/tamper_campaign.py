@@ -59,10 +59,11 @@ def _put(path: Path, obj: Any) -> None:
 
 
 def _edit_json(name: str, fn):
+    """Edit the parsed ``name`` in place with ``fn`` (its return value is ignored)."""
     def edit(folder: Path) -> None:
         data = _json(folder / name)
-        out = fn(data)
-        _put(folder / name, data if out is None else out)
+        fn(data)
+        _put(folder / name, data)
     return edit
 
 
@@ -194,11 +195,7 @@ def _symlink_file(name: str):
 
 
 def _manifest(fn):
-    def edit(folder: Path) -> None:
-        data = _json(folder / "manifest.json")
-        out = fn(data)
-        _put(folder / "manifest.json", data if out is None else out)
-    return edit
+    return _edit_json("manifest.json", fn)
 
 
 def _dotdot(m: dict) -> None:

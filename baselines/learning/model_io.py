@@ -23,14 +23,13 @@ same actions as the original on 100 observations.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from baselines.learning.run_files import (RunFileError, atomic_write_json, atomic_write_with, verify_manifest,
-                                          write_manifest)
+from baselines.learning.run_files import (RunFileError, atomic_write_json, atomic_write_with, read_json,
+                                          verify_manifest, write_manifest)
 
 __all__ = ["MODEL_FORMAT", "UntrustedModelError", "save_model_folder", "load_model_folder",
            "load_legacy", "vecnormalize_to_dict", "vecnormalize_from_dict", "is_model_folder",
@@ -178,16 +177,30 @@ def _save_replay_buffer(path: Path, buf: Any) -> None:
 
 
 def _load_replay_buffer(path: Path, buf: Any) -> None:
+    from safetensors import SafetensorError
     from safetensors.numpy import load_file
 
-    arrays = load_file(str(path))
+    try:
+        arrays = load_file(str(path))
+    except (SafetensorError, OSError, ValueError) as e:
+        raise RunFileError(f"{path}: not a readable safetensors file ({e})") from None
+    unknown = sorted(set(arrays) - {*_BUFFER_ARRAYS, "pos", "full"})
+    if unknown or "pos" not in arrays or "full" not in arrays:
+        raise RunFileError(f"{path}: arrays {sorted(arrays)}; expected {list(_BUFFER_ARRAYS)}, pos and full")
+    pos, full = arrays["pos"], arrays["full"]
+    if pos.shape != (1,) or full.shape != (1,) or pos.dtype.kind not in "iu" or full.dtype.kind not in "iu" \
+            or not 0 <= int(pos[0]) <= buf.buffer_size or int(full[0]) not in (0, 1):
+        raise RunFileError(f"{path}: pos / full: expected a position in [0, {buf.buffer_size}] and 0 or 1")
     for k in _BUFFER_ARRAYS:
         if k in arrays and getattr(buf, k, None) is not None:
             target, saved = getattr(buf, k), arrays[k]
-            if saved.shape[1:] != target.shape[1:] or len(saved) > len(target):
-                raise RunFileError(f"{path}: {k} has shape {saved.shape}, the buffer {target.shape}")
+            if saved.shape[1:] != target.shape[1:] or len(saved) > len(target) or saved.dtype != target.dtype:
+                raise RunFileError(f"{path}: {k} has shape {saved.shape} ({saved.dtype}), the buffer "
+                                   f"{target.shape} ({target.dtype})")
+            if saved.dtype.kind == "f" and not np.all(np.isfinite(saved)):
+                raise RunFileError(f"{path}: {k}: non-finite values (NaN or inf)")
             target[:len(saved)] = saved
-    buf.pos, buf.full = int(arrays["pos"][0]), bool(arrays["full"][0])
+    buf.pos, buf.full = int(pos[0]), bool(full[0])
 
 
 # ------------------------------------------------------------------ load
@@ -201,72 +214,121 @@ def is_legacy_folder(path: Path) -> bool:
     return (Path(path) / "model.zip").is_file() and (Path(path) / "config.json").is_file()
 
 
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(Path(path).read_text())
-    except FileNotFoundError:
-        raise RunFileError(f"{path} is missing") from None
-    except (ValueError, UnicodeDecodeError) as e:
-        raise RunFileError(f"{path}: not valid JSON ({e})") from None
+def _attribute(model: Any, name: str) -> Any:
+    """The model's attribute ``name`` (dotted), for the names SB3 itself lists in
+    ``_get_torch_save_params`` (never a name read from a file)."""
+    obj = model
+    for part in name.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _prime_optimizers(model: Any, state_names: list[str]) -> None:
+    """Give every optimiser of ``model`` the per-parameter state of one step without moving
+    any parameter (zero gradients: Adam's update is then exactly zero), so that the fresh
+    model's state dicts have the structure of a trained one's."""
+    import torch
+
+    for name in state_names:
+        opt = _attribute(model, name)
+        if not isinstance(opt, torch.optim.Optimizer):
+            continue
+        for group in opt.param_groups:
+            for p in group["params"]:
+                p.grad = torch.zeros_like(p)
+        opt.step()
+        opt.zero_grad(set_to_none=True)
+
+
+def _tensor_names(structure: Any) -> list[str]:
+    """The ``__tensor__`` names in an encoded (and validated) structure."""
+    if isinstance(structure, list):
+        return [n for v in structure for n in _tensor_names(v)]
+    if isinstance(structure, dict):
+        if "__tensor__" in structure:
+            return [structure["__tensor__"]]
+        return [n for v in structure.values() for n in _tensor_names(v)]
+    return []
 
 
 def load_model_folder(folder: Path, num_envs: int = 1, venv: Any = None, training: bool = False,
                       load_replay_buffer: bool = False, tensorboard_log: str | None = None):
-    """Load a model folder (manifest checked first); returns ``(model, config, vecnormalize)``.
+    """Load a model folder; returns ``(model, config, vecnormalize)``. Every file is checked
+    before anything is built from it (:mod:`baselines.learning.model_schema`, then the
+    manifest); any problem is a :class:`RunFileError` naming the file and the field.
 
     ``venv``: the vector env to bind (default ``VecMonitor(UUVVecEnv(config, num_envs))``);
     the normalisation wraps it when the folder has it (``training`` keeps updating it).
     Without ``training`` SAC gets a one-transition replay buffer (evaluation needs none).
     """
     import torch
-    from safetensors.torch import load_file
     from stable_baselines3.common.vec_env import VecMonitor
 
+    from uuv_env.observations import ObservationLayout
     from uuv_env.vector import UUVVecEnv
 
+    from baselines.learning import model_schema as schema
     from baselines.learning.algorithms import DEFAULTS
     from baselines.learning.algorithms import make_model as _make_model
-    from baselines.learning.run_config import config_from_dict
 
     folder = Path(folder)
-    meta = _read_json(folder / "model.json")
-    if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
-        raise RunFileError(f"{folder / 'model.json'}: not a {MODEL_FORMAT} file")
+    mpath = folder / "model.json"
+    meta = read_json(mpath)
+    hp = schema.check_model_json(meta, mpath, DEFAULTS)
+    algo = meta["algo"]
     required = ["model.json", "config.json", "weights.safetensors"]
-    required += ["vecnormalize.json"] if meta.get("normalize") else []
-    required += ["replay_buffer.safetensors"] if load_replay_buffer and meta.get("replay_buffer") else []
+    required += ["vecnormalize.json"] if meta["normalize"] else []
+    required += ["replay_buffer.safetensors"] if load_replay_buffer and meta["replay_buffer"] else []
     verify_manifest(folder, required)
-    algo = meta.get("algo")
-    if algo not in ALGOS:
-        raise RunFileError(f"{folder / 'model.json'}: algo={algo!r}, expected one of {ALGOS}")
-    config = config_from_dict(_read_json(folder / "config.json")["config"])
+    config, _ = schema.check_config_json(read_json(folder / "config.json"), folder / "config.json")
+    obs_dim = ObservationLayout.for_config(config).size
+    if venv is None:
+        schema.check_num_envs(config, num_envs, mpath)
+    slots = venv.num_envs if venv is not None else num_envs * config.num_vehicles
+    schema.check_sizes(hp, algo, obs_dim, slots, training, mpath)
+    data = None
+    if meta["normalize"]:
+        data = read_json(folder / "vecnormalize.json")
+        schema.check_vecnormalize(data, folder / "vecnormalize.json", obs_dim)
     if venv is None:
         venv = VecMonitor(UUVVecEnv(config=config, num_envs=num_envs))
     stats = None
-    if meta["normalize"]:
-        stats = vecnormalize_from_dict(_read_json(folder / "vecnormalize.json"), venv, training)
+    if data is not None:
+        stats = vecnormalize_from_dict(data, venv, training)
         venv = stats
-    hp = {**DEFAULTS[algo], **meta["hyperparams"]}
     if algo == "sac" and not training:
         hp["buffer_size"] = 1
     model = _make_model(algo, venv, 0, hp, tensorboard_log, config)
-    tensors = load_file(str(folder / "weights.safetensors"))
+    state_names, var_names = model._get_torch_save_params()
+    fresh: dict[str, Any] = {}
+    before = {name: _encode(state, name, fresh) for name, state in model.get_parameters().items()}
+    _prime_optimizers(model, state_names)  # a trained optimiser has state per parameter
+    after = {name: _encode(state, name, fresh) for name, state in model.get_parameters().items()}
+    want_vars = {name: _encode(_attribute(model, name), f"var:{name}", fresh) for name in var_names}
+    got = meta["state_dicts"]
+    if set(got) != set(state_names):
+        raise RunFileError(f"{mpath}: state_dicts: keys {sorted(got)[:6]}, the {algo} model has {state_names}")
+    for name in state_names:
+        try:
+            schema.check_structure(got[name], after[name], f"{mpath}: state_dicts.{name}")
+        except RunFileError:
+            schema.check_structure(got[name], before[name], f"{mpath}: state_dicts.{name}")
+    schema.check_structure(meta["pytorch_variables"], want_vars, f"{mpath}: pytorch_variables")
+    names = set(_tensor_names(got)) | set(_tensor_names(want_vars))
+    tensors = schema.read_weights(folder / "weights.safetensors", {k: fresh[k] for k in names})
     try:
-        params = {k: _decode(v, tensors) for k, v in meta["state_dicts"].items()}
-        model.set_parameters(params, exact_match=True, device="cpu")
-        for name, enc in meta["pytorch_variables"].items():
-            obj = model
-            for part in name.split("."):
-                obj = getattr(obj, part)
-            with torch.no_grad():
-                obj.copy_(_decode(enc, tensors))
+        model.set_parameters({k: _decode(v, tensors) for k, v in meta["state_dicts"].items()},
+                             exact_match=True, device="cpu")
+        with torch.no_grad():
+            for name in var_names:
+                _attribute(model, name).copy_(tensors[f"var:{name}"])
     except (KeyError, RuntimeError, ValueError) as e:
         raise RunFileError(f"{folder / 'weights.safetensors'}: does not fit the {algo} model of "
-                           f"{folder / 'model.json'} ({e})") from None
+                           f"{mpath} ({e})") from None
     c = meta["counters"]
     model.num_timesteps, model._n_updates, model._episode_num = \
         int(c["num_timesteps"]), int(c["n_updates"]), int(c["episode_num"])
-    if load_replay_buffer and meta.get("replay_buffer"):
+    if load_replay_buffer and meta["replay_buffer"]:
         _load_replay_buffer(folder / "replay_buffer.safetensors", model.replay_buffer)
     if stats is not None and not training:
         stats.training, stats.norm_reward = False, False
@@ -333,8 +395,8 @@ def convert_legacy(folder: Path, trust: bool, remove: bool = True, check_rows: i
     folder = Path(folder)
     if not trust:
         raise untrusted(folder / "model.zip")
-    saved = _read_json(folder / "config.json")
-    info = _read_json(folder / "train_info.json") if (folder / "train_info.json").is_file() else {}
+    saved = read_json(folder / "config.json")
+    info = read_json(folder / "train_info.json") if (folder / "train_info.json").is_file() else {}
     config = config_from_dict(saved["config"])
     pkl = folder / "vecnormalize.pkl"
     if info.get("normalize") and not pkl.is_file():

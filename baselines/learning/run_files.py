@@ -171,13 +171,15 @@ def read_json(path: Path, max_bytes: int = MAX_JSON_BYTES, max_depth: int = MAX_
     """The JSON document at ``path``; a missing, oversized, unreadable, invalid or too deeply
     nested file raises :class:`RunFileError` naming it (never RecursionError or MemoryError)."""
     path = Path(path)
+    if path.is_symlink():
+        raise RunFileError(f"{path} is a symlink: run files are read only from plain files")
     try:
-        if path.is_symlink():
-            raise RunFileError(f"{path} is a symlink: run files are read only from plain files")
         size = path.stat().st_size
         if size > max_bytes:
-            raise RunFileError(f"{path}: {size} bytes, expected at most {max_bytes}")
+            raise OverflowError(size)
         data = json.loads(path.read_text())
+    except OverflowError:
+        raise RunFileError(f"{path}: {size} bytes, expected at most {max_bytes}") from None
     except FileNotFoundError:
         raise RunFileError(f"{path} is missing") from None
     except RecursionError:
