@@ -248,3 +248,129 @@ def test_fuzz_action_payloads(fuzz_long):
     run()
     print(f"\nfuzz actions: {dict(counts)}")
     assert counts["success"] > 0 and counts["clean_error"] > 0
+
+
+# ------------------------------------------------------------------ tampered model folders
+TAMPER_EXAMPLES = {"ci": 40, "long": 400}
+MODEL_FILES = ["model.json", "config.json", "vecnormalize.json", "weights.safetensors", "manifest.json"]
+BIG = st.sampled_from([10**9, 2**63, -(2**31), 1e308, -1.0, 0, [30000, 30000], "x" * 100])
+
+
+def _json_paths(obj, prefix=()) -> list[tuple]:
+    """Every path (a tuple of keys / indices) into a parsed JSON document."""
+    out = [prefix]
+    if isinstance(obj, dict):
+        for k, v in obj.items():
+            out += _json_paths(v, prefix + (k,))
+    elif isinstance(obj, list):
+        for i, v in enumerate(obj[:4]):
+            out += _json_paths(v, prefix + (i,))
+    return out
+
+
+@st.composite
+def _tampering(draw) -> tuple[str, Any]:
+    """(file, edit): one random edit of a model folder's file."""
+    name = draw(st.sampled_from(MODEL_FILES))
+    if name == "weights.safetensors":
+        op = draw(st.sampled_from(["flip", "truncate", "prefix"]))
+        return name, (op, draw(st.integers(0, 10**6)))
+    kind = draw(st.sampled_from(["replace", "replace", "delete", "big", "nest", "add"]))
+    pick = draw(st.integers(0, 10**6))
+    value = draw(JUNK) if kind != "big" else draw(BIG)
+    return name, (kind, pick, value)
+
+
+def _apply(folder, name: str, edit) -> None:
+    import json
+
+    path = folder / name
+    if name == "weights.safetensors":
+        data = bytearray(path.read_bytes())
+        op, k = edit
+        if op == "flip":
+            data[k % len(data)] ^= 0xFF
+        elif op == "truncate":
+            data = data[: k % len(data)]
+        else:
+            data = bytearray((k * 7919).to_bytes(8, "little")) + data[8:]
+        path.write_bytes(bytes(data))
+        return
+    doc = json.loads(path.read_text())
+    kind, pick, value = edit
+    paths = _json_paths(doc)
+    target = paths[pick % len(paths)]
+    if not target:
+        doc = value if kind in ("replace", "big") else "[" * 2000 + "]" * 2000 if kind == "nest" else {}
+    else:
+        parent = doc
+        for key in target[:-1]:
+            parent = parent[key]
+        key = target[-1]
+        if kind == "delete":
+            del parent[key]
+        elif kind == "nest":
+            parent[key] = json.loads("[" * 500 + "]" * 500)
+        elif kind == "add" and isinstance(parent, dict):
+            parent[f"extra_{pick % 7}"] = value
+        else:
+            parent[key] = value
+    try:
+        text = json.dumps(doc, default=repr)
+    except (TypeError, ValueError, RecursionError):
+        text = repr(doc)
+    path.write_text(text)
+
+
+@pytest.fixture(scope="module")
+def tiny_model(tmp_path_factory):
+    pytest.importorskip("stable_baselines3")
+    from baselines.learning.train import main as train_main
+
+    out = tmp_path_factory.mktemp("fuzz-model") / "run"
+    train_main(["--scenario", "keep-v0", "--algo", "ppo", "--timesteps", "144", "--num-envs", "1",
+                "--n-steps", "16", "--batch-size", "72", "--n-epochs", "1", "--net-arch", "8", "--threads", "1",
+                "--no-progress-bar", "--no-curves", "--set", "max_cycles=20", "--out", str(out)])
+    return out
+
+
+def test_fuzz_tampered_model_folders(tiny_model, fuzz_long, tmp_path):
+    """Catches a tampered model folder (any JSON value replaced by junk, deleted, enlarged or
+    nested deeply; the weights' bytes flipped or cut; the manifest regenerated or not) that
+    fails with anything but a RunFileError naming a file, or that loads and then predicts
+    non-finite actions."""
+    import shutil
+
+    from baselines.learning.model_io import predict_rows, sample_observations
+    from baselines.learning.run_files import RunFileError, write_manifest
+    from baselines.learning.train import load_trained
+
+    counts: collections.Counter = collections.Counter()
+    obs = None
+
+    @settings(max_examples=TAMPER_EXAMPLES["long" if fuzz_long else "ci"], deadline=10_000,
+              suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture], database=None)
+    @given(edit=_tampering(), regenerate=st.booleans())
+    def run(edit, regenerate):
+        nonlocal obs
+        counts["tried"] += 1
+        folder = tmp_path / f"case{counts['tried']}"
+        shutil.copytree(tiny_model, folder, ignore=shutil.ignore_patterns("checkpoints"))
+        _apply(folder, *edit)
+        if regenerate and edit[0] != "manifest.json":
+            write_manifest(folder)
+        try:
+            model, config, stats = load_trained(folder)
+        except RunFileError as e:
+            assert any(name in str(e) for name in MODEL_FILES), str(e)
+            counts["clean_error"] += 1
+            return
+        finally:
+            shutil.rmtree(folder, ignore_errors=True)
+        obs = sample_observations(config, 10) if obs is None else obs
+        assert np.all(np.isfinite(predict_rows(model, stats, obs)))
+        counts["loaded"] += 1
+
+    run()
+    print(f"\nfuzz tampered model folders: {dict(counts)}")
+    assert counts["clean_error"] > 0

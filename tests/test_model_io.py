@@ -4,6 +4,7 @@ manifest, and the shipped models (baselines/learning/model_io.py, baselines/lear
 from __future__ import annotations
 
 import base64
+import time
 import hashlib
 import json
 import pickle
@@ -220,3 +221,91 @@ def test_resume_from_a_legacy_run_needs_trust_and_writes_the_new_format(tmp_path
     assert info["parent"]["timesteps"] == model.num_timesteps < info["total_timesteps"]
     assert not [p for p in child.rglob("*") if p.suffix in (".zip", ".pkl")]
     assert load_trained(child)[0].num_timesteps == info["total_timesteps"]
+
+
+def _retamper(run: Path, tmp_path: Path, edit) -> Path:
+    """A copy of ``run`` changed by ``edit`` with its manifest regenerated (anyone who edits a
+    folder can do that: the manifest is a checksum, not a signature)."""
+    from baselines.learning.run_files import write_manifest
+
+    folder = tmp_path / "tampered"
+    shutil.copytree(run, folder, ignore=shutil.ignore_patterns("checkpoints"))
+    edit(folder)
+    write_manifest(folder)
+    return folder
+
+
+def _json_edit(name, fn):
+    def edit(folder):
+        data = json.loads((folder / name).read_text())
+        fn(data)
+        (folder / name).write_text(json.dumps(data))
+    return edit
+
+
+def _swap_biases(meta):
+    sd = meta["state_dicts"]["policy"]
+    a, b = "mlp_extractor.policy_net.0.bias", "mlp_extractor.value_net.0.bias"
+    sd[a], sd[b] = sd[b], sd[a]
+
+
+def _nan_weight(folder):
+    from safetensors.torch import load_file, save_file
+
+    tensors = load_file(str(folder / "weights.safetensors"))
+    name = next(k for k in sorted(tensors) if k.endswith("policy_net.0.weight"))
+    tensors[name][0, 0] = float("nan")
+    save_file(tensors, str(folder / "weights.safetensors"))
+
+
+def _symlinked_subfolder(folder):
+    outside = folder.parent / "outside"
+    outside.mkdir()
+    (outside / "secret.txt").write_text("x")
+    (folder / "sub").symlink_to(outside, target_is_directory=True)
+
+
+TAMPERED = {
+    "net_arch_huge": (_json_edit("model.json", lambda m: m["hyperparams"].update(net_arch=[30000, 30000])),
+                      "model.json: hyperparams.net_arch"),
+    "rerouted_tensors": (_json_edit("model.json", _swap_biases), "model.json: state_dicts.policy"),
+    "getattr_variable": (_json_edit("model.json", lambda m: m["pytorch_variables"].update(
+        {"policy.action_net.bias": {"__tensor__": "policy/value_net.bias"}})), "model.json: pytorch_variables"),
+    "deep_json": (lambda f: (f / "model.json").write_text("[" * 100_000 + "]" * 100_000), "model.json: nested"),
+    "nan_weight": (_nan_weight, "weights.safetensors: policy/mlp_extractor.policy_net.0.weight: non-finite"),
+    "negative_variance": (_json_edit("vecnormalize.json", lambda v: v["obs_rms"]["var"].__setitem__(3, -1.0)),
+                          "vecnormalize.json: obs_rms.var"),
+    "unknown_hyperparam": (_json_edit("model.json", lambda m: m["hyperparams"].update(policy_kwargs={})),
+                           "model.json: hyperparams: unknown"),
+    "config_field": (_json_edit("config.json", lambda c: c["config"].update(num_vehicles=1)),
+                     "config.json: config: EnvConfig.num_vehicles"),
+    "symlinked_subfolder": (_symlinked_subfolder, "sub is a symlink"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(TAMPERED))
+def test_tampered_folders_with_a_regenerated_manifest_fail_cleanly_and_fast(ppo_run, tmp_path, case):
+    """Catches loaders that trust a folder because its manifest checks out: a model.json asking
+    for a 30000 x 30000 network (built for minutes before anything was checked), tensor names
+    rerouted to other tensors or to getattr paths (changed the actions), deep JSON
+    (RecursionError), NaN weights and negative variances (failed only at the first
+    prediction), unknown keys, an invalid config and a symlinked subfolder must each raise a
+    RunFileError naming the file and the field, within a few seconds."""
+    edit, expected = TAMPERED[case]
+    folder = _retamper(ppo_run, tmp_path, edit)
+    t0 = time.perf_counter()
+    with pytest.raises(RunFileError) as err:
+        load_trained(folder)
+    assert expected in str(err.value).replace(str(folder) + "/", ""), str(err.value)
+    assert time.perf_counter() - t0 < 5.0
+
+
+SHIPPED = sorted(p.name for p in (REPO / "models").iterdir() if (p / "model.json").is_file())
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_model_passes_the_validation(name):
+    """Catches a schema bound or a structure check that rejects a legitimate model: every
+    shipped model folder loads and predicts finite actions."""
+    model, config, stats = load_trained(REPO / "models" / name)
+    assert np.all(np.isfinite(predict_rows(model, stats, sample_observations(config, 20))))

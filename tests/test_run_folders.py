@@ -149,3 +149,137 @@ def test_any_sb3_zip_is_evaluated_only_with_trust(tmp_path):
     assert "UntrustedModelError" in row["error"]
     (row,) = evaluate(policies=[str(path)], trust_pickle=True, **kwargs).rows
     assert row["error"] == "" and row["episodes"] == 1
+
+
+def test_overwrite_never_deletes_what_is_not_a_run_file(tmp_path):
+    """Catches --overwrite deleting a .git/ folder, a .notes file (dot-entries were left out of
+    the check and deleted anyway) or a foreign file inside checkpoints/ or tb/: each must be
+    refused, named, and left in place with the run."""
+    out = tmp_path / "run"
+    train_main([*SAC_TINY, "--timesteps", "100", "--out", str(out)])
+    step = next((out / "checkpoints").iterdir()).name
+    for name in [".git/HEAD", ".notes", "checkpoints/notes.txt", f"checkpoints/{step}/mine.txt",
+                 "tb/notes.txt", "tb/sac_1/notes.txt"]:
+        planted = out / name
+        planted.parent.mkdir(parents=True, exist_ok=True)
+        planted.write_text("mine")
+        with pytest.raises(RunFileError, match=name.split("/")[0] if name.startswith(".") else name):
+            train_main([*SAC_TINY, "--timesteps", "100", "--out", str(out), "--overwrite"])
+        assert planted.read_text() == "mine" and (out / "manifest.json").is_file()
+        planted.unlink()
+        for parent in planted.parents:
+            if parent == out or any(parent.iterdir()) or parent.name == "checkpoints" or parent.name == step:
+                break
+            parent.rmdir()
+    train_main([*SAC_TINY, "--timesteps", "100", "--out", str(out), "--overwrite", "--seed", "5"])
+    assert json.loads((out / "train_info.json").read_text())["seed"] == 5
+
+
+def test_a_second_run_into_a_locked_folder_fails_naming_the_holder(tmp_path):
+    """Catches two trainings into one --out both exiting 0 (one run vanished): while another
+    process holds the folder's lock, a new run, an --overwrite and a --resume each fail with
+    the holder's pid and change nothing; once it exits, the folder is usable again."""
+    out = tmp_path / "run"
+    train_main([*SAC_TINY, "--timesteps", "100", "--out", str(out)])
+    before = (out / "weights.safetensors").read_bytes()
+    code = ("import sys, time; sys.path.insert(0, sys.argv[1]); "
+            "from baselines.learning.run_files import RunLock; "
+            "lock = RunLock(sys.argv[2]).acquire(); print('locked', flush=True); time.sleep(60)")
+    holder = subprocess.Popen([sys.executable, "-c", code, str(REPO), str(out)], stdout=subprocess.PIPE,
+                              text=True)
+    try:
+        assert holder.stdout.readline().strip() == "locked"
+        for args in (["--out", str(out), "--overwrite"], ["--out", str(out)],
+                     ["--resume", str(out), "--out", str(out)]):
+            with pytest.raises(RunFileError, match=f"in use by another run \\(pid {holder.pid}"):
+                train_main([*SAC_TINY, "--timesteps", "100", *args])
+        assert (out / "weights.safetensors").read_bytes() == before
+    finally:
+        holder.kill()
+        holder.wait()
+    train_main([*SAC_TINY, "--timesteps", "100", "--out", str(out), "--overwrite"])
+
+
+def test_a_killed_runs_leftovers_are_cleaned_and_retention_keeps_the_newest(tmp_path):
+    """Catches an incomplete checkpoint folder and the temporary files of a kill mid-write
+    staying forever, and --checkpoint-every 1 keeping every checkpoint: the next start (a
+    resume) deletes the leftovers, and only the newest --keep-checkpoints remain."""
+    out = tmp_path / "run"
+    train_main([*SAC_TINY, "--timesteps", "200", "--checkpoint-every", "1", "--keep-checkpoints", "2",
+                "--out", str(out)])
+    kept = sorted(p.name for p in (out / "checkpoints").iterdir())
+    assert len(kept) == 2 and json.loads((out / "run.json").read_text())["keep_checkpoints"] == 2
+    (out / "manifest.json").unlink()  # unfinished again: resumable from its newest checkpoint
+    half = out / "checkpoints" / "step_999999999999"
+    (half).mkdir()
+    (half / "model.json").write_text("{")
+    (half / ".weights.safetensors.tmp-123-0badc0de").write_bytes(b"partial")
+    (out / ".run.json.tmp-123-0badc0de").write_text("{")
+    train_main(["--resume", str(out), "--threads", "1", "--no-progress-bar"])
+    assert not half.exists() and not list(out.glob(".*.tmp-*")) and (out / "manifest.json").is_file()
+    assert len(list((out / "checkpoints").iterdir())) <= 2
+
+
+PPO_RESUME = ["--scenario", "keep-v0", "--algo", "ppo", "--num-envs", "2", "--n-steps", "16",
+              "--batch-size", "96", "--n-epochs", "2", "--net-arch", "16", "--threads", "1",
+              "--no-progress-bar", "--no-curves",
+              "--set", "max_cycles=20", "--timesteps", "5000", "--checkpoint-every", "600", "--seed", "3"]
+SAC_RESUME = ["--scenario", "keep-v0", "--algo", "sac", "--num-envs", "1", "--learning-starts", "100",
+              "--buffer-size", "3000", "--gradient-steps", "1", "--batch-size", "32", "--net-arch", "16",
+              "--threads", "1", "--no-progress-bar", "--no-curves", "--set", "max_cycles=20",
+              "--timesteps", "1500", "--checkpoint-every", "300", "--seed", "3", "--save-replay-buffer"]
+
+
+def _final(out: Path) -> tuple[int, int, dict[str, np.ndarray]]:
+    from safetensors.numpy import load_file
+
+    counters = json.loads((out / "model.json").read_text())["counters"]
+    return counters["num_timesteps"], counters["n_updates"], load_file(str(out / "weights.safetensors"))
+
+
+def _complete(out: Path) -> int:
+    return len([p for p in (out / "checkpoints").glob("step_*") if (p / "manifest.json").is_file()]) \
+        if (out / "checkpoints").is_dir() else 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("args,kills", [(PPO_RESUME, 3), (SAC_RESUME, 2)], ids=["ppo", "sac"])
+def test_killed_and_resumed_training_repeats_the_uninterrupted_run_exactly(tmp_path, args, kills):
+    """Catches inexact resumes: a training killed at random points (SIGKILL or SIGINT, each
+    after a checkpoint and a random delay) and resumed in place each time must end on the
+    timesteps, the update count and the bit-identical weights of the uninterrupted run (the
+    checkpoints hold the generators and the environment mid-episode; stops fall on whole
+    rollouts; the resumed segments keep writing checkpoints at the run's cadence)."""
+    env = {**os.environ, "PYTHONPATH": str(REPO)}
+    base = [sys.executable, "-m", "baselines.learning.train"]
+    subprocess.run([*base, *args, "--out", str(tmp_path / "whole")], check=True, cwd=REPO, env=env,
+                   capture_output=True)
+    want = _final(tmp_path / "whole")
+    out, rng = tmp_path / "cut", np.random.default_rng(len(args))
+    proc = subprocess.Popen([*base, *args, "--out", str(out)], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    done = 0
+    while done < kills:
+        seen = _complete(out)
+        _wait_for(lambda p=proc, n=seen: _complete(out) > n or p.poll() is not None, 120)
+        time.sleep(rng.uniform(0.0, 1.0))
+        if proc.poll() is not None:
+            break
+        sig = (signal.SIGKILL, signal.SIGINT)[done % 2]
+        proc.send_signal(sig)
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode in (-9, 130, 0), err.decode()[-2000:]
+        done += 1
+        if (out / "manifest.json").is_file():
+            break
+        resume = ["--resume", str(out), "--threads", "1", "--no-progress-bar", "--no-curves"]
+        proc = subprocess.Popen([*base, *resume], cwd=REPO, env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 0, err.decode()[-2000:]
+    assert done >= 1, "the training finished before the first kill: raise --timesteps"
+    got = _final(out)
+    assert got[:2] == want[:2]
+    assert set(got[2]) == set(want[2]) and all(np.array_equal(got[2][k], want[2][k]) for k in want[2])
+    resumes = json.loads((out / "run.json").read_text())["resumes"]
+    assert resumes and all(r["exact"] for r in resumes)

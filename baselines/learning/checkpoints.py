@@ -1,12 +1,18 @@
-"""Checkpoints, interruption and resumption for ``baselines.learning.train``.
+"""Run folders, checkpoints, interruption and resumption for ``baselines.learning.train``.
 
-A run folder ``OUT`` gets ``run.json`` (the requested total timesteps and the settings) when
-training starts, ``checkpoints/step_<K>/`` model folders (:mod:`baselines.learning.model_io`, each with
-its manifest and a ``progress.json``: timesteps, wall time, why it was written) every
-``checkpoint_every`` timesteps and when SIGINT or SIGTERM arrives, and the final model files
-plus ``manifest.json`` only when training finishes. A folder without ``manifest.json`` is
-therefore an unfinished run, resumable from its latest checkpoint. Also the other callbacks
-of a run: episode metrics and the wall-time limit.
+A run folder ``OUT`` is locked for the life of the run (:func:`open_run_folder`,
+:class:`~baselines.learning.run_files.RunLock`). It gets ``run.json`` (the requested total
+timesteps, the settings, the checkpoint interval and retention) when training starts,
+``checkpoints/step_<K>/`` model folders (:mod:`baselines.learning.model_io`, each with its
+manifest, a ``progress.json``: timesteps, wall time, why it was written, the last periodic
+position; and the train state of an exact resume, :mod:`baselines.learning.train_state`) at the
+first rollout boundary after every ``checkpoint_every`` timesteps and at the boundary after a
+SIGINT or SIGTERM, the newest ``keep`` of them kept (:func:`prune_checkpoints`), and the final
+model files plus ``manifest.json`` only when training finishes. A folder without
+``manifest.json`` is therefore an unfinished run, resumable from its latest checkpoint; the
+next start deletes what a kill left half written (:func:`clean_incomplete`). ``--overwrite``
+deletes run files only (:data:`RUN_ENTRIES`, :data:`CHECKPOINT_ENTRIES`, TensorBoard event
+files) and refuses, by name, anything else. Also the episode-metrics callback.
 """
 
 from __future__ import annotations

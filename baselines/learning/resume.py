@@ -31,6 +31,11 @@ def settings_of(point: ResumePoint) -> dict[str, Any]:
     """algo, num_envs, normalize and hyper-parameters of the run ``point`` resumes."""
     src = point.source / "model.json" if not point.legacy else point.source / "train_info.json"
     meta = read_json(src)
+    if not point.legacy:
+        from baselines.learning.algorithms import DEFAULTS
+        from baselines.learning.model_schema import check_model_json
+
+        check_model_json(meta, src, DEFAULTS)
     try:
         return {"algo": meta["algo"], "num_envs": int(meta["num_envs"]), "normalize": bool(meta["normalize"]),
                 "hyperparams": dict(meta["hyperparams"])}

@@ -8,7 +8,12 @@ the final name is replaced, not followed. A directory on the way that is a symli
 ``manifest.json`` lists the SHA-256 and size of every file of a folder (except the manifest
 itself; documentation ``*.md``, which no loader reads; ``tb/`` TensorBoard logs, which their
 writer may still append to; and ``checkpoints/``, each of which carries its own manifest).
-:func:`verify_manifest` checks it on load and names the first missing or changed file.
+:func:`verify_manifest` checks it on load and names the first missing or changed file, after
+refusing any symlink inside the folder. The manifest is a checksum, not a signature: anyone
+who can edit a folder can regenerate it, so loaders also validate every file
+(:mod:`baselines.learning.model_schema`; ``docs/design.md`` has the threat model).
+:func:`read_json` reads JSON with bounds on size and nesting, and :class:`RunLock` is the
+lock a run holds on its folder.
 """
 
 from __future__ import annotations

@@ -20,14 +20,22 @@ The output directory holds (formats: :mod:`baselines.learning.model_io`; no file
     replay_buffer.safetensors   SAC with --save-replay-buffer
     train_info.json             command line, seed, timesteps, wall time, hyper-parameters, versions
     manifest.json               SHA-256 of every file, written last: its absence = unfinished run
-    checkpoints/step_K/         periodic checkpoints, and one on SIGINT / SIGTERM (model folders)
+    checkpoints/step_K/         periodic checkpoints, and one on SIGINT / SIGTERM (model folders
+                                with train_state.json / .safetensors for an exact resume)
+    .lock                       the run's lock (fcntl.flock), held while a process trains
     learning_curve.csv / .png   the learning curve (unless --no-curves)
     tb/                         TensorBoard logs (with --tensorboard)
 
 Every file is written under a temporary name and renamed (:mod:`baselines.learning.run_files`).
-SIGINT or SIGTERM stops training after the current step, saves a checkpoint and exits with
-status 130 / 143; ``--resume OUT`` continues from the latest complete checkpoint to the same
-total timesteps (a PPO rollout cut short is collected again; the episodes in progress restart).
+The folder is locked for the life of the run (a second run into it fails naming the first
+one's pid), and ``--overwrite`` deletes run files only (``baselines.learning.checkpoints``).
+SIGINT or SIGTERM stops training at the next rollout boundary (the current rollout is collected
+and learned first; a second signal quits at once), saves a checkpoint there and exits with
+status 130 / 143. Checkpoints are written at rollout boundaries only, each with the train
+state (generators, SB3's loop state, the environment mid-episode:
+``baselines.learning.train_state``), the newest ``--keep-checkpoints`` of them kept; ``--resume
+OUT`` continues in place from the latest complete one, at the run's own checkpoint interval,
+and ends on exactly the timesteps, update count and weights of the uninterrupted run.
 :func:`load_trained` rebuilds exactly the trained environment config from ``config.json``.
 
 Scenarios with a measured recipe (``baselines/learning/recipes.py``: keep-v1, reform-v1, obstacle-v1)
@@ -75,6 +83,7 @@ from baselines.learning.checkpoints import (DEFAULT_KEEP, ResumePoint, StopOnSig
                                             resume_point)
 from baselines.learning.model_io import save_model_folder, untrusted
 from baselines.learning.resume import load_trained, resolve_path, resume_model, settings_of
+from baselines.learning.model_schema import check_config_json
 from baselines.learning.run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
 from baselines.learning.run_files import atomic_write_json, read_json
 from baselines.learning.train_state import has_train_state, load_train_state
@@ -217,11 +226,10 @@ def _train_in(out: Path, point: ResumePoint | None, in_place: bool, a: dict[str,
     tb = str(out / "tb") if a["tensorboard"] else None
     if point is not None:
         saved = read_json(point.source / "config.json")
+        config, residual = check_config_json(saved, point.source / "config.json")
         settings = settings_of(point)
         scenario, algo, hp = saved["scenario"], settings["algo"], settings["hyperparams"]
         num_envs, normalize = settings["num_envs"], settings["normalize"]
-        config = config_from_dict(saved["config"])
-        residual = ResidualSpec.from_dict(saved.get("residual"))
         if overrides:
             extra = {k: v for k, v in _jsonable(overrides).items()
                      if _jsonable(getattr(config, k, None)) != v}
