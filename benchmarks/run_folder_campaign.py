@@ -135,22 +135,34 @@ def case_kill_resume_kill(root: Path) -> dict[str, Any]:
     out = root / "kill-twice"
     every = 1440
     p = _start(["--timesteps", "60000", "--checkpoint-every", str(every), "--out", str(out)])
-    _wait_for(lambda: len(_checkpoints(out)) >= 2 or p.poll() is not None, 120)
+    _wait_for(lambda: len(_checkpoints(out)) >= 1 or p.poll() is not None, 120)
+    t1 = time.monotonic()
+    _wait_for(lambda: len(_checkpoints(out)) >= 3 or p.poll() is not None, 120)
+    per_interval = (time.monotonic() - t1) / 2
     p.kill()
     p.wait()
     first = _checkpoints(out)[-1]
     step0 = int(first.name.removeprefix("step_"))
     r = subprocess.Popen([*BASE[:3], "--resume", str(out), "--threads", "1", "--no-progress-bar"], cwd=REPO,
                          env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    # wait until the resumed run is past two intervals (a log line per rollout is not printed:
-    # use the time the first segment needed for the same work, with a margin)
-    time.sleep(6.0)
+    # wait until the resumed segment has started training (its entry in run.json), then give
+    # it the time the first segment needed for two checkpoint intervals, plus a margin
+
+    def resumed() -> bool:
+        try:
+            return len(json.loads((out / "run.json").read_text()).get("resumes", [])) > 0
+        except (OSError, ValueError):
+            return False
+
+    _wait_for(lambda: resumed() or r.poll() is not None, 120)
+    time.sleep(2 * per_interval + 2.0)
     r.kill()
     r.wait()
     newest = _checkpoints(out)[-1]
     step1 = int(newest.name.removeprefix("step_"))
     lost = step1 <= step0
-    return {"data_loss": lost, "detail": f"checkpoint at first kill {step0}, newest after second kill {step1}"}
+    return {"data_loss": lost, "detail": f"checkpoint at first kill {step0}, newest after second kill {step1} "
+            f"(resumed segment ran {2 * per_interval + 2.0:.1f} s, {per_interval:.1f} s per interval before)"}
 
 
 def case_incomplete_checkpoint(root: Path) -> dict[str, Any]:
@@ -188,6 +200,7 @@ def case_retention(root: Path) -> dict[str, Any]:
 def main(argv: list[str] | None = None) -> dict[str, Any]:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--json", type=Path, default=None)
+    p.add_argument("--only", default=None, help="run the cases whose name contains this")
     args = p.parse_args(argv)
     rows = []
     with tempfile.TemporaryDirectory(prefix="runfolders-") as tmp:
@@ -209,6 +222,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             ("--checkpoint-every 1", lambda: case_retention(root)),
         ]
         for name, fn in cases:
+            if args.only is not None and args.only not in name:
+                continue
             t0 = time.perf_counter()
             try:
                 res = fn()
