@@ -189,15 +189,19 @@ def test_a_second_run_into_a_locked_folder_fails_naming_the_holder(tmp_path):
                               text=True)
     try:
         assert holder.stdout.readline().strip() == "locked"
-        for args in (["--out", str(out), "--overwrite"], ["--out", str(out)],
-                     ["--resume", str(out), "--out", str(out)]):
+        for args in (["--out", str(out), "--overwrite"], ["--out", str(out)]):
             with pytest.raises(RunFileError, match=f"in use by another run \\(pid {holder.pid}"):
                 train_main([*SAC_TINY, "--timesteps", "100", *args])
+        assert (out / "weights.safetensors").read_bytes() == before
+        (out / "manifest.json").unlink()  # unfinished: resumable in place
+        with pytest.raises(RunFileError, match=f"in use by another run \\(pid {holder.pid}"):
+            train_main(["--resume", str(out), "--threads", "1", "--no-progress-bar"])
         assert (out / "weights.safetensors").read_bytes() == before
     finally:
         holder.kill()
         holder.wait()
-    train_main([*SAC_TINY, "--timesteps", "100", "--out", str(out), "--overwrite"])
+    train_main(["--resume", str(out), "--threads", "1", "--no-progress-bar"])
+    assert (out / "manifest.json").is_file()
 
 
 def test_a_killed_runs_leftovers_are_cleaned_and_retention_keeps_the_newest(tmp_path):
