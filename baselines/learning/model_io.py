@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 
+from baselines.learning.model_schema import MODEL_FORMAT
 from baselines.learning.run_files import (RunFileError, atomic_write_json, atomic_write_with, read_json,
                                           verify_manifest, write_manifest)
 
@@ -35,7 +36,6 @@ __all__ = ["MODEL_FORMAT", "UntrustedModelError", "save_model_folder", "load_mod
            "load_legacy", "vecnormalize_to_dict", "vecnormalize_from_dict", "is_model_folder",
            "is_legacy_folder", "convert_legacy", "main"]
 
-MODEL_FORMAT = "uuv-env-model/1"
 ALGOS = ("ppo", "sac")
 
 

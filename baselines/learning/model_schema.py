@@ -32,9 +32,12 @@ import numpy as np
 
 from baselines.learning.run_files import RunFileError
 
-__all__ = ["MODEL_KEYS", "MAX_LAYERS", "MAX_WIDTH", "MAX_PARAMETERS", "MAX_BUFFER_BYTES", "check_model_json",
-           "check_config_json", "check_vecnormalize", "check_structure", "read_weights", "check_num_envs"]
+__all__ = ["MODEL_FORMAT", "MODEL_KEYS", "MAX_LAYERS", "MAX_WIDTH", "MAX_PARAMETERS", "MAX_BUFFER_BYTES",
+           "check_model_json", "check_sizes", "check_config_json", "check_vecnormalize", "check_structure",
+           "read_weights", "check_num_envs"]
 
+#: the ``format`` of a ``model.json`` (``baselines.learning.model_io``)
+MODEL_FORMAT = "uuv-env-model/1"
 MODEL_KEYS = frozenset({"format", "algo", "policy", "hyperparams", "num_envs", "normalize", "replay_buffer",
                         "counters", "state_dicts", "pytorch_variables"})
 CONFIG_KEYS = frozenset({"scenario", "overrides", "config", "residual"})
@@ -98,8 +101,6 @@ def _mlp_weights(sizes: list[int]) -> int:
 def check_model_json(meta: Any, path: Path, defaults: dict[str, dict[str, Any]]) -> dict[str, Any]:
     """Validate ``model.json`` (parsed) without the environment; returns the hyper-parameters
     with the algorithm's defaults filled in."""
-    from baselines.learning.model_io import MODEL_FORMAT
-
     if not isinstance(meta, dict) or meta.get("format") != MODEL_FORMAT:
         raise RunFileError(f"{path}: not a {MODEL_FORMAT} file")
     unknown, missing = sorted(set(meta) - MODEL_KEYS), sorted(MODEL_KEYS - set(meta))
