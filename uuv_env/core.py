@@ -36,6 +36,7 @@ from .config import MAX_BATCH_BYTES, EnvConfig
 from .events import ReformEvents
 from .infos import UNSET, reason_code
 from .kinematics import Kinematics
+from .manoeuvres import make_references
 from .metrics import Metrics, new_metrics, update_metrics
 from .numeric import REAL_KINDS, describe, is_real_numeric
 from .observations import ObservationBuilder, ObservationLayout
@@ -139,6 +140,9 @@ class Core:
                 raise ValueError(f"scenario {self.scenario.name} built {task.num_slots} slots "
                                  f"for num_vehicles={n}")
         self.planner = make_planner(config.planner)
+        #: the reference of every environment (:mod:`uuv_env.manoeuvres`): a bank of plans
+        #: drawn per episode, or the scenario's one fixed path
+        self.references = make_references(self.scenario, config, self.num_envs)
         self.obstacles = np.asarray(self.scenario.obstacles, dtype=float).reshape(-1, 3)
         self.leader = int(config.pinned_indices[0]) if config.pinned_indices else 0
         #: where each kernelised stage runs, "numba" or "numpy" (``EnvConfig.backend``,
@@ -179,7 +183,9 @@ class Core:
         self.sonar = None if config.sonar_range is None else \
             Sonar(config, self.num_envs, self.obstacles)
         self.observations.sonar = self.sonar
-        self.reform_events = ReformEvents(self.scenario, self.tasks, self.planner, self.leader)
+        self.observations.references = self.references
+        self.reform_events = ReformEvents(self.scenario, self.tasks, self.planner, self.leader,
+                                          self.references)
         terms = reward_terms if reward_terms is not None else \
             getattr(self.scenario, "reward_terms", None) or DEFAULT_TERMS
         self.reward = Reward(terms)
@@ -189,6 +195,10 @@ class Core:
         self._init_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._planner_rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._current_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._manoeuvre_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        self._link_rngs: list[np.random.Generator | None] = [None] * self.num_envs
+        #: (B,) the constant delay (s) each environment drew for its episode (``delay_range``)
+        self.episode_delay = np.full(self.num_envs, np.nan)
         self.state: CoreState | None = None
         self._kin: Kinematics | None = None  # cache: kinematics of the last step
 
@@ -234,11 +244,14 @@ class Core:
             self._init_rngs[b] = np.random.default_rng(streams["init"])
             self._planner_rngs[b] = np.random.default_rng(streams["planner"])
             self._current_rngs[b] = np.random.default_rng(streams["currents"])
+            self._manoeuvre_rngs[b] = np.random.default_rng(streams["manoeuvres"])
+            self._link_rngs[b] = np.random.default_rng(streams["links"])
             st.comm_key[b] = stream_key(streams["comms"])
             st.episode[b] = 0
         else:
             st.episode[b] += 1
-        ref0 = self.scenario.reference(np.zeros(1))
+        self.references.redraw(b, self._manoeuvre_rngs[b])
+        ref0 = self.references.at(np.array([b]), np.zeros(1))
         nominal_world = ref0.slots(self._nominal[None])[0][0]
         x0 = self.scenario.initial_state(self._init_rngs[b], self.config, nominal_world)
         pf = ref0.to_formation_frame(x0[:2].T[None])[0]
@@ -266,6 +279,8 @@ class Core:
         cur = self.plant.ground_current(st.current_phase[b:b + 1], np.zeros(1))
         k0 = Kinematics.from_state(st.phys[:, b:b + 1], ref0, st.delta[b:b + 1], cur)
         self.channel.reset(b, self.channel.pack(k0, st.drift[b:b + 1])[0], x0[0], x0[1])
+        if self.channel.episode_delay is not None:
+            self.episode_delay[b] = self.channel.draw_delay(b, self._link_rngs[b])
         new_metrics(1, self.n, len(self.obstacles), into=st.metrics, at=b, positions=x0[:2].T, rel=pf,
                     slot_error=np.stack([k0.ex[0], k0.ey[0]], axis=-1))
 
@@ -334,7 +349,7 @@ class Core:
         st = self.state
         t = self.time(st)
         cur = self.plant.ground_current(st.current_phase, t)
-        return self._kinematics(st.phys, self.scenario.reference(t), st.delta, cur)
+        return self._kinematics(st.phys, self.references(t), st.delta, cur)
 
     def communicate(self, kin: Kinematics) -> np.ndarray:
         """Broadcast this step's messages and deliver what arrives; returns the distances
@@ -361,6 +376,9 @@ class Core:
         if self.sonar is not None:
             self.sonar.update(kin.x, kin.y, kin.c, kin.s, st.drift if self._navigating else None,
                               st.comm_key, st.episode, st.step)
+        if self.layout.plan:
+            return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key,
+                                           st.episode, delta=st.delta)
         return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key, st.episode)
 
     def episode_end(self, reason: list[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -403,7 +421,7 @@ class Core:
     def global_state(self) -> np.ndarray:
         """Centralised-critic state (B, 9N + 2) float32: per vehicle slot error (2), world
         velocity (2), cos psi, sin psi, u, v, r; then the reference velocity (2). World frame."""
-        ref = self.scenario.reference(self.time())
+        ref = self.references(self.time())
         k = self._kin if self._kin is not None else self.kinematics()
         per = np.stack([k.ex, k.ey, k.vx, k.vy, k.c, k.s, k.u, k.v, k.r], -1)
         out = np.concatenate([per.reshape(self.num_envs, -1), ref.velocity], -1).astype(np.float32)
@@ -414,7 +432,7 @@ class Core:
         """Target slot of every vehicle (B, N, 2) in the world frame, now."""
         kin = self._kin
         if kin is None or kin.num_envs != self.num_envs:
-            return self.scenario.reference(self.time()).slots(self.state.delta)[0]
+            return self.references(self.time()).slots(self.state.delta)[0]
         return kin.slots()
 
     @property
@@ -467,6 +485,6 @@ class Core:
             positions=st.phys[:2, b].T.copy(), headings=st.phys[2, b].copy(),
             slots=self.slots_world()[b], trails=trails, obstacles=self.obstacles,
             known=self.known()[b, :, :, :2].astype(np.float64), known_of=self.leader,
-            group=st.group[b].copy(), reference=self.scenario.reference(t).position[b],
+            group=st.group[b].copy(), reference=self.references(t).position[b],
             time=float(t[b]), formation_error=float(st.metrics.error[b]),
             title=self.config.scenario, vehicle_length=self.config.params.length)

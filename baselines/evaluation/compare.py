@@ -15,8 +15,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
+from baselines.evaluation.stats import mean_ci95
 from baselines.learning.curves import evaluate_deterministic
 
 __all__ = ["compare_with_consensus", "summarise", "main"]
@@ -27,10 +27,10 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     """A saved run (``baselines.learning.train`` directory) against the consensus baseline on ``seeds``:
     the learned policy deterministic at its decision period, consensus on the scenario's
     shipped defaults; both with the same ``max_cycles`` and ``overrides`` (e.g. a delay).
-    Returns per-policy mean and 95 % CI half-width (1.96 s / sqrt(n)) of each metric."""
+    Returns per-policy mean and 95 % CI half-width (``baselines.evaluation.stats``) of each metric."""
     from baselines.scripted.registry import make_policy
     from baselines.scripted.base import run_batched
-    from baselines.learning.residual import LABEL, residual_of
+    from baselines.learning.residual import residual_of
     from baselines.learning.train import _resolve_path, load_trained
     from uuv_env import make_config
 
@@ -49,20 +49,18 @@ def compare_with_consensus(run: str | Path, seeds: Sequence[int],
     base = make_config(config.scenario, **{"max_cycles": config.max_cycles, **overrides})
     cons = run_batched(make_policy("consensus", base), base, list(seeds)).summary
     out: dict[str, Any] = {"run": str(run), "seeds": list(seeds), "overrides": overrides,
-                           "learned_label": LABEL if residual is not None else "learned"}
+                           "learned_label": residual.label if residual is not None else "learned"}
     for label, per in (("learned", learned), ("consensus", {k: cons[k] for k in learned})):
         out[label] = {key: summarise(values) for key, values in per.items()}
     return out
 
 
 def summarise(values: Any) -> dict[str, float]:
-    """Mean and 95 % half-width ``1.96 s / sqrt(n)`` of the finite ``values`` (NaN when fewer
-    than two), and how many were finite."""
-    v = np.asarray(values, float)
-    fin = v[np.isfinite(v)]
-    half = 1.96 * fin.std(ddof=1) / np.sqrt(len(fin)) if len(fin) > 1 else float("nan")
-    return {"mean": float(fin.mean()) if len(fin) else float("nan"), "ci95": float(half),
-            "finite": int(len(fin))}
+    """Mean and 95 % half-width of the finite ``values`` (the t-based convention of
+    :func:`baselines.evaluation.stats.mean_ci95`; NaN when fewer than two), and how many were
+    finite."""
+    mean, half, n = mean_ci95(values)
+    return {"mean": mean, "ci95": half, "finite": n}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:

@@ -75,7 +75,6 @@ from uuv_env.extras import require_rl
 from baselines.learning.algorithms import ALGOS, DEFAULTS
 from baselines.learning.algorithms import make_model as _make_model
 from baselines.learning.recipes import add_recipe_arguments, resolve_settings
-from baselines.learning.residual import LABEL as RESIDUAL_LABEL
 from baselines.learning.residual import ResidualSpec, ResidualVecEnv, zero_action_head
 from baselines.learning.checkpoints import (DEFAULT_KEEP, ResumePoint, StopOnSignal, StopTraining,
                                             _episode_metrics_callback, _step_of, checkpoint_callback,
@@ -87,6 +86,7 @@ from baselines.learning.model_schema import check_config_json
 from baselines.learning.run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
 from baselines.learning.run_files import atomic_write_json, read_json
 from baselines.learning.train_state import has_train_state, load_train_state
+from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["train", "load_trained", "config_to_dict", "config_from_dict", "parse_overrides",
@@ -305,7 +305,7 @@ def _train_in(out: Path, point: ResumePoint | None, in_place: bool, a: dict[str,
     progress_bar = a["progress_bar"]
     if progress_bar and not _has_progress_bar_deps():
         warnings.warn("progress bar disabled: SB3's progress bar needs tqdm and rich "
-                      "(pip install 'uuv-env[rl]')")
+                      '(the rl extra; torch is installed: pip install -e ".[rl]")')
         progress_bar = False
     warnings.filterwarnings("ignore", message="rich is experimental")  # SB3's tqdm.rich bar
     time_limit = a["time_limit"]
@@ -335,7 +335,7 @@ def _train_in(out: Path, point: ResumePoint | None, in_place: bool, a: dict[str,
             "n_updates": int(model._n_updates),
             "hyperparams": hp, "overrides": _jsonable(overrides), "started_utc": started,
             "residual": None if residual is None else residual.to_dict(),
-            "policy_label": algo.upper() if residual is None else RESIDUAL_LABEL,
+            "policy_label": algo.upper() if residual is None else residual.label,
             "torch_threads": torch.get_num_threads(), "versions": _versions(),
             "time_limit_s": time_limit,
             "stopped_by_time_limit": bool(time_limit) and int(model.num_timesteps) < target,
@@ -355,7 +355,7 @@ def _train_in(out: Path, point: ResumePoint | None, in_place: bool, a: dict[str,
         if a["curves"]:
             from baselines.learning.curves import run_figures
 
-            label = algo if residual is None else RESIDUAL_LABEL
+            label = algo if residual is None else residual.label
             info.update(run_figures(model, config, venv if normalize else None, metrics.history, out,
                                     f"{scenario} {label}, seed {seed}", a["eval_seeds"], residual))
         save_model_folder(out, model, algo, hp, saved, num_envs, venv if normalize else None,
@@ -410,6 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--" + name.replace("_", "-"), type=float, default=None)
     p.add_argument("--net-arch", type=str, default=None, help="hidden sizes, e.g. 64,64")
     add_recipe_arguments(p)
+    add_debug_argument(p)
     return p
 
 
@@ -465,4 +466,4 @@ def main(argv: list[str] | None = None) -> Path:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(run_command(main, None, "python -m baselines.learning.train"))
