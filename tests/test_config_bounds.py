@@ -172,7 +172,7 @@ def test_num_envs_beyond_the_memory_bound_is_refused_fast(num_envs):
             build()
     assert time.perf_counter() - t0 < 1.0
     cfg = make_config("keep-large-v1")
-    most = int(MAX_BATCH_BYTES // cfg.batch_bytes(1))
+    most = int((MAX_BATCH_BYTES - 2**20) // (cfg.batch_bytes(1) - 2**20))
     assert cfg.batch_bytes(most) <= MAX_BATCH_BYTES < cfg.batch_bytes(most + 1)
     with pytest.raises(ValueError, match=f"num_envs <= {most}"):
         Core(cfg, most + 1)
@@ -185,7 +185,7 @@ def test_batch_estimate_bounds_the_measured_peak():
     then let through batches that do not fit): traced peak of a reset and three steps."""
     import tracemalloc
 
-    for name in ("keep-v0", "keep-large-v1", "obstacle-real-v1"):
+    for name in ("keep-v0", "keep-large-v1", "obstacle-real-v1", "keep-v2", "obstacle-real-v2", "obstacle-v2"):
         cfg = make_config(name)
         tracemalloc.start()
         core = Core(cfg, 8)

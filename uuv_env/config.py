@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .bounds import MAX_BATCH_BYTES, MAX_STEP_SUBSTEPS, batch_bytes, check_step_cost
 from .dynamics import PRESETS, VehicleParams
 from .finned import FINNED_PRESETS, FinnedParams
 from .kernels import BACKENDS
@@ -55,14 +56,6 @@ MAX_VEHICLES = 256
 #: Upper bound of the memory the delayed-message ring (and the copy of held messages older than
 #: it) may take per environment, in bytes; :meth:`EnvConfig.delay_ring_bytes` estimates it.
 DELAY_RING_LIMIT_BYTES = 256 * 2**20
-#: RK4 substeps one env step may cost: ``decision_steps x substeps`` (a decision holds the
-#: action for ``decision_period / control_period`` control periods of ``control_period / dt``
-#: substeps each). The same budget as :data:`MAX_SUBSTEPS`: one step at most about 1000x the
-#: default step.
-MAX_STEP_SUBSTEPS = 1000
-#: Memory (bytes) a batch of environments may take, estimated by :meth:`EnvConfig.batch_bytes`;
-#: ``uuv_env.core.Core`` refuses a larger ``num_envs`` before allocating anything.
-MAX_BATCH_BYTES = 8 * 2**30
 #: Smallest frame the renderer draws (``uuv_env.render.Renderer`` needs >= 96 x 96 px).
 MIN_RENDER_SIZE = 96
 #: Largest ``max_cycles``: the step counter is an int32.
@@ -358,13 +351,8 @@ class EnvConfig:
         return float((ring * n + n * n) * _MESSAGE_BYTES)
 
     def batch_bytes(self, num_envs: int) -> float:
-        """Upper estimate of the peak memory (bytes) of ``num_envs`` environments of this config
-        in ``uuv_env.core.Core``: per environment the delay ring and its held copy (1.5 x
-        :meth:`delay_ring_bytes` with the step's temporaries), the O(N^2) link and observation
-        arrays (100 bytes per vehicle pair) and the per-vehicle state (1500 bytes). Measured
-        peaks: 34 KiB per environment of keep-v0 (estimate 38), 1.4 MiB of keep-large-v1 (1.9)."""
-        n = int(self.num_vehicles)
-        return float(num_envs) * (1.5 * self.delay_ring_bytes() + 100.0 * n * n + 1500.0 * n)
+        """Upper estimate of the peak memory of ``num_envs`` environments (:mod:`uuv_env.bounds`)."""
+        return batch_bytes(self, num_envs)
 
     def _check_delay_ring(self) -> None:
         need = self.delay_ring_bytes()
@@ -395,14 +383,7 @@ class EnvConfig:
                 raise _bad("decision_period", self.decision_period,
                            f"None or a whole multiple of control_period={self.control_period} "
                            f"(ratio is {ratio:.6g})")
-            cost = self.decision_steps * self.substeps
-            if cost > MAX_STEP_SUBSTEPS:
-                raise ValueError(
-                    f"EnvConfig.decision_period={self.decision_period!r}, control_period="
-                    f"{self.control_period!r}, dt={self.dt!r}: one step would be {self.decision_steps} "
-                    f"control periods x {self.substeps} RK4 substeps = {cost} substeps; expected at "
-                    f"most MAX_STEP_SUBSTEPS = {MAX_STEP_SUBSTEPS} (decision_period <= "
-                    f"{MAX_STEP_SUBSTEPS // self.substeps * self.control_period:.6g} s here)")
+            check_step_cost(self)
         if self.shaping not in SHAPINGS:
             raise _bad("shaping", self.shaping, f"one of {SHAPINGS}")
         _finite("shaping_weight", self.shaping_weight, 0.0, 1e6)

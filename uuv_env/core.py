@@ -32,7 +32,8 @@ import numpy as np
 
 from . import kernels, navigation
 from .channel import AcousticChannel
-from .config import MAX_BATCH_BYTES, EnvConfig
+from .bounds import check_num_envs, check_seed
+from .config import EnvConfig
 from .events import ReformEvents
 from .infos import UNSET, reason_code
 from .kinematics import Kinematics
@@ -84,31 +85,6 @@ class StepResult:
     terminated: np.ndarray  # (B,) bool
     truncated: np.ndarray  # (B,) bool
     reason: list[str]  # per env: "" or why it terminated
-
-
-def check_num_envs(config: EnvConfig, num_envs: Any) -> None:
-    """Refuse a batch size that is not a positive integer or whose estimated memory
-    (:meth:`EnvConfig.batch_bytes`) exceeds :data:`uuv_env.config.MAX_BATCH_BYTES`."""
-    if not isinstance(num_envs, (int, np.integer)) or isinstance(num_envs, (bool, np.bool_)) or num_envs < 1:
-        raise ValueError(f"num_envs={num_envs!r}: expected an integer >= 1")
-    need = config.batch_bytes(int(num_envs))
-    if need > MAX_BATCH_BYTES:
-        most = int(MAX_BATCH_BYTES // config.batch_bytes(1))
-        raise ValueError(f"num_envs={num_envs!r}: {num_envs} environments x {config.num_vehicles} vehicles "
-                         f"would need about {need / 2**30:.3g} GiB (EnvConfig.batch_bytes); expected at most "
-                         f"MAX_BATCH_BYTES = {MAX_BATCH_BYTES // 2**30} GiB, i.e. num_envs <= {most} "
-                         "for this config")
-
-
-def check_seed(seed: Any, name: str = "seed") -> None:
-    """Refuse a reset seed that is neither None nor a non-negative integer, naming it."""
-    if seed is None:
-        return
-    if not isinstance(seed, (int, np.integer)) or isinstance(seed, (bool, np.bool_)):
-        raise TypeError(f"{name}={seed!r}: expected None or a non-negative integer")
-    if seed < 0:
-        raise ValueError(f"{name}={seed!r}: expected None or a non-negative integer "
-                         "(numpy's SeedSequence takes no negative seeds)")
 
 
 class Core:
