@@ -81,7 +81,7 @@ from baselines.learning.checkpoints import (DEFAULT_KEEP, ResumePoint, StopOnSig
                                             latest_checkpoint, open_run_folder, progress, prune_checkpoints,
                                             resume_point)
 from baselines.learning.model_io import save_model_folder, untrusted
-from baselines.learning.resume import load_trained, resolve_path, resume_model, settings_of
+from baselines.learning.resume import REPO, load_trained, resolve_path, resume_model, settings_of
 from baselines.learning.model_schema import check_config_json
 from baselines.learning.run_config import _jsonable, _tuples, config_from_dict, config_to_dict, parse_overrides
 from baselines.learning.run_files import atomic_write_json, read_json
@@ -90,9 +90,9 @@ from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
 __all__ = ["train", "load_trained", "config_to_dict", "config_from_dict", "parse_overrides",
-           "make_training_env", "TrainingInterrupted", "main"]
+           "make_training_env", "TrainingInterrupted", "main", "REPO"]
 
-_resolve_path = resolve_path  # the name other modules import
+_resolve_path = resolve_path  # the name other modules import from here
 
 
 
