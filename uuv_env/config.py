@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .bounds import MAX_BATCH_BYTES, MAX_STEP_SUBSTEPS, batch_bytes, check_step_cost
 from .dynamics import PRESETS, VehicleParams
 from .finned import FINNED_PRESETS, FinnedParams
 from .kernels import BACKENDS
@@ -25,8 +26,8 @@ from .link import LOSS_MODELS, MEDIUM_ACCESS, link_max_delay, modem_params, vali
 
 __all__ = ["EnvConfig", "DELAY_MODELS", "TOPOLOGIES", "ACTION_MODES", "RENDER_MODES", "OBS_FRAMES",
            "REFERENCE_ACCESS", "CURRENT_MODELS", "PAPER_LEADERS", "MEDIUM_ACCESS", "LOSS_MODELS",
-           "SHAPINGS", "MAX_SUBSTEPS", "MAX_VEHICLES", "DELAY_RING_LIMIT_BYTES", "MIN_RENDER_SIZE",
-           "MAX_CYCLES_LIMIT"]
+           "SHAPINGS", "MAX_SUBSTEPS", "MAX_STEP_SUBSTEPS", "MAX_VEHICLES", "DELAY_RING_LIMIT_BYTES",
+           "MAX_BATCH_BYTES", "MIN_RENDER_SIZE", "MAX_CYCLES_LIMIT"]
 
 DELAY_MODELS = ("none", "constant", "uniform", "acoustic")
 TOPOLOGIES = ("complete", "ring", "leader_follower", "range", "given")
@@ -349,14 +350,19 @@ class EnvConfig:
         ring = 1 << int(math.ceil(math.log2(depth + _RING_MARGIN)))
         return float((ring * n + n * n) * _MESSAGE_BYTES)
 
+    def batch_bytes(self, num_envs: int) -> float:
+        """Upper estimate of the peak memory of ``num_envs`` environments (:mod:`uuv_env.bounds`)."""
+        return batch_bytes(self, num_envs)
+
     def _check_delay_ring(self) -> None:
         need = self.delay_ring_bytes()
         if need <= DELAY_RING_LIMIT_BYTES:
             return
         fields_ = {"delay": self.delay, "delay_time": self.delay_time}
         if self.delay_model == "acoustic":
-            fields_.update(delay_jitter=self.delay_jitter, acoustic_max_range=self.acoustic_max_range,
-                           sound_speed=self.sound_speed)
+            fields_.update(delay_jitter=self.delay_jitter)
+        if self.delay_model == "acoustic" or self.medium_access != "broadcast":  # travel time
+            fields_.update(acoustic_max_range=self.acoustic_max_range, sound_speed=self.sound_speed)
         if self.modem is not None:
             fields_.update(modem=self.modem, message_bits=self.message_bits,
                            medium_access=self.medium_access)
@@ -377,6 +383,7 @@ class EnvConfig:
                 raise _bad("decision_period", self.decision_period,
                            f"None or a whole multiple of control_period={self.control_period} "
                            f"(ratio is {ratio:.6g})")
+            check_step_cost(self)
         if self.shaping not in SHAPINGS:
             raise _bad("shaping", self.shaping, f"one of {SHAPINGS}")
         _finite("shaping_weight", self.shaping_weight, 0.0, 1e6)

@@ -32,6 +32,7 @@ import numpy as np
 
 from . import kernels, navigation
 from .channel import AcousticChannel
+from .bounds import check_num_envs, check_seed
 from .config import EnvConfig
 from .events import ReformEvents
 from .infos import UNSET, reason_code
@@ -50,7 +51,7 @@ from .sonar import Sonar
 if TYPE_CHECKING:
     from .render import RenderView
 
-__all__ = ["Core", "CoreState", "StepResult"]
+__all__ = ["Core", "CoreState", "StepResult", "check_num_envs", "check_seed"]
 
 
 @dataclass
@@ -102,8 +103,7 @@ class Core:
 
     def __init__(self, config: EnvConfig, num_envs: int = 1, scenario: Scenario | None = None,
                  reward_terms: Sequence[RewardTerm] | None = None):
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-            raise ValueError(f"num_envs={num_envs!r}: expected an integer >= 1")
+        check_num_envs(config, num_envs)
         self.config = config
         self.scenario = scenario or get_scenario(config.scenario)
         self.num_envs = int(num_envs)
@@ -192,6 +192,8 @@ class Core:
         seeds = list(seeds)
         if len(seeds) != b_all:
             raise ValueError(f"seeds has {len(seeds)} entries: expected {b_all}")
+        for b, s in enumerate(seeds):
+            check_seed(s, "seed" if b_all == 1 else f"seed of environment {b}")
         if self.state is None:
             self.state = self._empty_state()
         for b in np.flatnonzero(mask):
