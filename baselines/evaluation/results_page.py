@@ -58,7 +58,13 @@ do not edit it by hand. Each cell is the mean over its seeds with a Student-t 95
 of episodes that end within 1 m RMS; reform path: metres sailed from the re-formation trigger
 until formed (scenarios that re-form only); collisions: contacts per episode. Delays are in
 seconds: `none`, a constant delay (`0.5s`, `2s`, ...), or the scenario's own `default` link;
-`+loss0.3` marks 30 % i.i.d. packet loss.
+`+loss0.3` marks 30 % i.i.d. packet loss. The v1 rows labelled `+loss0` / `+loss0.3` come from
+`benchmarks/results/comparison_v1` and were measured before leaders-only pinning compared pair
+distances in its design-change detector; the v1 rows without a loss label are today's pinning and
+predictor (`benchmarks/results/comparison_v2`). The v2 learned rows use the shipped models of
+`models/`; `docs/learning_v1.md` has v1's learned agents in more detail.
+
+![Formation error against delay, one line per law](../benchmarks/results/comparison_v2/error_vs_delay.png)
 
 ## Adding a row of your own
 
@@ -66,12 +72,15 @@ Evaluate any policy on the same episodes as the baselines and write its per-seed
 
 ```python
 from baselines import evaluate_policy, load_policy
+from baselines.evaluation.policy_eval import to_json
 rows = evaluate_policy(load_policy("models/keep-v2"), "keep-v2", seeds=range(1000, 1020),
-                       delays=["none", 0.5, 1, 2, 4])
+                       delays=["none", 0.5, 1, 2, 4], baselines=())
+to_json(rows, "benchmarks/results/submitted/my-policy.json")
 ```
 
-save them as `benchmarks/results/submitted/<your-name>.json` (a list of records in the format of
-`baselines/evaluation/results_page.py`), then run `python -m baselines.evaluation.results_page`.
+then run `python -m baselines.evaluation.results_page` (the file's `cells` are records in the
+format of `baselines/evaluation/results_page.py`; a record of a cell already on the page
+replaces it).
 `docs/own_policy.md` walks through it with your own policy class.
 """
 
