@@ -154,3 +154,26 @@ def test_no_vehicle_starts_in_contact(scenario):
         x, y = e.core.state.phys[0, 0], e.core.state.phys[1, 0]
         d = np.hypot(x[:, None] - x[None], y[:, None] - y[None]) + np.eye(len(x)) * 1e9
         assert d.min() > e.config.collision_distance, (seed, d.min())
+
+
+def test_every_builtin_scenario_is_registered_in_one_place():
+    """Catches a scenario that exists only through a side-effect import (registered when some
+    module happens to be imported) or a family module that registers on its own."""
+    import subprocess
+    import sys
+
+    from uuv_env.scenarios import BUILTIN, SCENARIOS
+
+    assert [sc.name for sc in BUILTIN] == [name for name in SCENARIOS if name in {s.name for s in BUILTIN}]
+    assert {sc.name for sc in BUILTIN} <= set(list_scenarios())
+    code = ("import uuv_env, uuv_env.core, uuv_env.scenarios as S; "
+            "assert sorted(S.list_scenarios()) == sorted(sc.name for sc in S.BUILTIN), S.list_scenarios()")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_scenario_base_is_abstract():
+    """Catches a Scenario without a task that can be built and fails only at reset."""
+    from uuv_env.scenarios import Scenario
+
+    with pytest.raises(TypeError, match="abstract"):
+        Scenario(name="bare-v0")

@@ -13,10 +13,6 @@ from typing import Any
 from .config import EnvConfig
 from .env import UUVFormationEnv, make_config
 from .scenarios import DEFAULT_SCENARIO, list_scenarios
-from . import scenarios_large  # noqa: F401  (registers keep-large-v1)
-from .scenarios_v2 import register_v2
-
-register_v2()  # keep-v2, reform-v2, obstacle-v2, obstacle-real-v2
 
 __version__ = "0.1.0"
 

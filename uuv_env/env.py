@@ -91,7 +91,7 @@ class UUVFormationEnv(ParallelEnv):
     neighbour field carries the formation design; velocities are over ground in a current;
     navigation drift and ranging noise; scenario events that switch formations and fire on the
     state (obstacle-v1); ``reassigned`` and ``reform_trigger_time`` infos. v2 scenarios (the
-    default, ``make_env()`` builds keep-v2; ``uuv_env/scenarios_v2.py``): the plan reaches
+    default, ``make_env()`` builds keep-v2; ``uuv_env/scenarios/information.py``): the plan reaches
     followers only through the leaders' delayed messages (``plan_*`` neighbour fields),
     per-episode manoeuvres, send-time ranging. The v0 and v1 scenarios are unchanged (pinned
     trajectory digests).

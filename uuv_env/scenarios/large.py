@@ -1,4 +1,4 @@
-"""keep-large-v1: keep a compact formation with a large team (50-256 vehicles).
+"""The large-team family: keep-large-v1, a compact formation of 50-256 vehicles.
 
 A wedge, line or circle of 100 vehicles spans hundreds of metres: in keep-v0's 0.02 rad/s
 turns its outer slots would have to move faster than the vehicle can (``u_max`` = 2 m/s on the
@@ -22,20 +22,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import EnvConfig
-from .reference import Reference
-from .scenarios import V1_INFORMATION, KeepScenarioV1, register_scenario
-from .shapes import make_shape
-from .task import FormationTask, SubFormation
+from ..config import EnvConfig
+from ..reference import Reference
+from ..shapes import make_shape
+from ..task import FormationTask, SubFormation
+from .base import Scenario
+from .information import V1_INFORMATION
 
-__all__ = ["KeepLargeScenario", "LARGE_SPACING"]
+__all__ = ["KeepLargeScenario", "LARGE_SPACING", "KEEP_LARGE_V1"]
 
 #: slot spacing of the grid, m
 LARGE_SPACING = 8.0
 
 
 @dataclass(frozen=True)
-class KeepLargeScenario(KeepScenarioV1):
+class KeepLargeScenario(Scenario):
     """keep-large-v1: keep a grid of N vehicles (default 100) on a slow reference.
 
     The reference sails at 1.0 m/s: 15 s straight, a 30 s left turn at 0.005 rad/s, 15 s
@@ -53,7 +54,7 @@ class KeepLargeScenario(KeepScenarioV1):
         return FormationTask((sub,), cost=config.cost)
 
 
-register_scenario(KeepLargeScenario(
+KEEP_LARGE_V1 = KeepLargeScenario(
     name="keep-large-v1",
     defaults=dict(num_vehicles=100, max_neighbours=8, max_cycles=1200, planner="fixed",
                   **V1_INFORMATION),
@@ -61,4 +62,4 @@ register_scenario(KeepLargeScenario(
                         segments=((15.0, 0.0), (30.0, 0.005), (15.0, 0.0), (30.0, -0.005))),
     plan_at_reset=False,
     init_mode="near_slots", init_spread=1.0, init_heading_spread=0.1, init_speed=1.0,
-))
+)
