@@ -218,3 +218,23 @@ def test_numba_without_numba_raises_a_clear_error(monkeypatch):
     with pytest.raises(ImportError, match=r"uuv-env\[fast\]"):
         Core(make_config("keep-v0", backend="numba"))
     assert Core(make_config("keep-v0", backend="auto")).backend == "numpy"
+
+
+def test_build_stages_follows_the_plan():
+    """Catches a stage built on another backend than ``kernels.plan`` says (the core takes its
+    stage objects from ``kernels.build_stages`` and names no stage class itself)."""
+    from uuv_env.channel import AcousticChannel
+    from uuv_env.observations import ObservationBuilder
+    from uuv_env.plant import Plant
+
+    for backend in ("numpy", "numba") if kernels.available() else ("numpy",):
+        cfg = make_config("obstacle-v0", backend=backend, modem="micromodem_fsk")
+        stages = kernels.build_stages(cfg, 2, np.zeros((0, 3)))
+        assert stages.backends == kernels.plan(cfg)
+        for stage, obj, base in (("dynamics", stages.plant, Plant),
+                                 ("communicate", stages.channel, AcousticChannel),
+                                 ("observe", stages.observations, ObservationBuilder)):
+            assert isinstance(obj, base)
+            assert (type(obj) is base) == (stages.backends[stage] == "numpy"), (backend, stage)
+        core = Core(cfg, num_envs=2)
+        assert core.stage_backends == stages.backends and type(core.channel) is type(stages.channel)

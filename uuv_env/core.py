@@ -31,17 +31,14 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from . import kernels, navigation
-from .channel import AcousticChannel
 from .config import EnvConfig
 from .events import ReformEvents
 from .infos import UNSET, reason_code
 from .kinematics import Kinematics
 from .manoeuvres import make_references
-from .metrics import Metrics, new_metrics, update_metrics
+from .metrics import Metrics, new_metrics
 from .numeric import REAL_KINDS, describe, is_real_numeric
-from .observations import ObservationBuilder, ObservationLayout
 from .planning import formation_error_free, make_planner
-from .plant import Plant
 from .reward import DEFAULT_TERMS, Reward, RewardContext, RewardTerm
 from .rng import spawn_streams, stream_key
 from .scenarios import Scenario, get_scenario
@@ -121,40 +118,18 @@ class Core:
         self.references = make_references(self.scenario, config, self.num_envs)
         self.obstacles = np.asarray(self.scenario.obstacles, dtype=float).reshape(-1, 3)
         self.leader = int(config.pinned_indices[0]) if config.pinned_indices else 0
+        stages = kernels.build_stages(config, self.num_envs, self.obstacles)
         #: where each kernelised stage runs, "numba" or "numpy" (``EnvConfig.backend``,
         #: :func:`uuv_env.kernels.plan`); every other stage runs on numpy
-        self.stage_backends = kernels.plan(config)
+        self.stage_backends = stages.backends
         self.backend = "numba" if "numba" in self.stage_backends.values() else "numpy"
-        fast = {k for k, v in self.stage_backends.items() if v == "numba"}
-        if fast:
-            from .kernels.channel import KernelChannel
-            from .kernels.dynamics import KernelPlant
-        self._update_metrics, self._kinematics = update_metrics, Kinematics.from_state
-        if "kinematics" in fast:
-            from .kernels.kinematics import kinematics as kernel_kinematics
-
-            self._kinematics = kernel_kinematics
-        if "score" in fast:
-            from .kernels.metrics import update_metrics as kernel_metrics
-
-            self._update_metrics = kernel_metrics
-        self.plant = (KernelPlant if "dynamics" in fast else Plant)(config, self.num_envs)
-        self.channel = (KernelChannel if "communicate" in fast else AcousticChannel)(config, self.num_envs)
+        self.plant, self.channel, self.observations = stages.plant, stages.channel, stages.observations
+        self._kinematics, self._update_metrics = stages.kinematics, stages.update_metrics
         self.static_adjacency, self.pinning = self.channel.static_adjacency, self.channel.pinning
         #: 1 for vehicles that observe the reference position (their slot error), else 0
         self.access = self.channel.access
         self.depth, self.ring = self.channel.depth, self.channel.ring
-        self.layout = ObservationLayout.for_config(config)
-        obs_args = (self.layout, config, self.num_envs, self.obstacles, self.pinning, self.access)
-        link_max = max(1.0, float(self.static_adjacency.max()))
-        if "observe" in fast:
-            from .kernels.observe import KernelObservations
-            from .kernels.probe import complex_rounding
-
-            self.observations = KernelObservations(*obs_args, link=link_max,
-                                                   fused=complex_rounding() == "fused")
-        else:
-            self.observations = ObservationBuilder(*obs_args, link=link_max)
+        self.layout = self.observations.layout
         self.obs_low, self.obs_high = self.observations.low, self.observations.high
         self.sonar = None if config.sonar_range is None else \
             Sonar(config, self.num_envs, self.obstacles)

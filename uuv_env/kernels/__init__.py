@@ -21,15 +21,19 @@ replaced by a fused loop that performs the same floating-point operations in the
   charted obstacles, the sonar's obstacle blocks; its memory update stays numpy).
 
 A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
-stage runs where and ``Core.kernel_stages`` records it. Results are bit-identical to the numpy
-path (``tests/test_kernels.py``). numba is imported only when a kernel is built.
+stage runs where, :func:`build_stages` builds the stage objects accordingly (the core names no
+stage class) and ``Core.stage_backends`` records the plan. Results are bit-identical to the
+numpy path (``tests/test_kernels.py``). numba is imported only when a kernel is built.
 """
 
 from __future__ import annotations
 
 import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
-__all__ = ["BACKENDS", "available", "resolve_backend", "plan"]
+__all__ = ["BACKENDS", "available", "resolve_backend", "plan", "Stages", "build_stages"]
 
 #: Values of ``EnvConfig.backend``.
 BACKENDS = ("numpy", "numba", "auto")
@@ -70,3 +74,61 @@ def plan(config) -> dict[str, str]:
                "score": config.num_vehicles <= 512 and libm,
                "observe": supports(config) and complex_rounding() is not None and libm}
     return {k: "numba" if ok else "numpy" for k, ok in covered.items()}
+
+
+@dataclass
+class Stages:
+    """The stage objects of one core, each the numpy stage or its kernel (:func:`build_stages`).
+
+    Attributes:
+        plant: the ``dynamics`` stage (:class:`uuv_env.plant.Plant` or its kernel).
+        channel: the ``communicate`` stage (:class:`uuv_env.channel.AcousticChannel` or its kernel).
+        observations: the ``observe`` stage (:class:`uuv_env.observations.ObservationBuilder` or
+            its kernel); its ``layout`` is the configuration's observation layout.
+        kinematics: ``(phys, reference, delta, current) -> Kinematics`` of the ``kinematics`` stage.
+        update_metrics: the episode metrics update of the ``score`` stage
+            (:func:`uuv_env.metrics.update_metrics` or its kernel).
+        backends: :func:`plan` for the configuration: stage name -> ``"numba"`` or ``"numpy"``.
+    """
+
+    plant: Any
+    channel: Any
+    observations: Any
+    kinematics: Callable[..., Any]
+    update_metrics: Callable[..., Any]
+    backends: dict[str, str]
+
+
+def build_stages(config, num_envs: int, obstacles) -> Stages:
+    """The stage objects of ``num_envs`` environments of ``config`` with the charted
+    ``obstacles`` (K, 3): each kernelised stage on the backend :func:`plan` chooses for it."""
+    from ..channel import AcousticChannel
+    from ..kinematics import Kinematics
+    from ..metrics import update_metrics
+    from ..observations import ObservationBuilder, ObservationLayout
+    from ..plant import Plant
+
+    backends = plan(config)
+    fast = {k for k, v in backends.items() if v == "numba"}
+    kinematics, metrics, plant_cls, channel_cls = Kinematics.from_state, update_metrics, Plant, AcousticChannel
+    if "kinematics" in fast:
+        from .kinematics import kinematics
+    if "score" in fast:
+        from .metrics import update_metrics as metrics
+    if "dynamics" in fast:
+        from .dynamics import KernelPlant as plant_cls
+    if "communicate" in fast:
+        from .channel import KernelChannel as channel_cls
+    plant = plant_cls(config, num_envs)
+    channel = channel_cls(config, num_envs)
+    layout = ObservationLayout.for_config(config)
+    args = (layout, config, num_envs, obstacles, channel.pinning, channel.access)
+    link = max(1.0, float(channel.static_adjacency.max()))
+    if "observe" in fast:
+        from .observe import KernelObservations
+        from .probe import complex_rounding
+
+        observations = KernelObservations(*args, link=link, fused=complex_rounding() == "fused")
+    else:
+        observations = ObservationBuilder(*args, link=link)
+    return Stages(plant, channel, observations, kinematics, metrics, backends)
