@@ -238,3 +238,37 @@ def test_build_stages_follows_the_plan():
             assert (type(obj) is base) == (stages.backends[stage] == "numpy"), (backend, stage)
         core = Core(cfg, num_envs=2)
         assert core.stage_backends == stages.backends and type(core.channel) is type(stages.channel)
+
+
+@needs_numba
+def test_the_cache_key_follows_the_constants_and_helpers_a_kernel_reads(monkeypatch):
+    """Catches stale machine code loaded from the cache after an offset of the numpy modules or
+    a jitted helper in another file changed (numba's own key covers only the kernel's file)."""
+    from uuv_env.kernels import _complex, observe
+    from uuv_env.kernels._jit import fingerprint
+
+    base = fingerprint(observe._build.py_func)
+    assert fingerprint(observe._build.py_func) == base
+    monkeypatch.setattr(observe, "_AGE", observe._AGE + 1)  # read by _build itself
+    assert fingerprint(observe._build.py_func) != base
+    monkeypatch.undo()
+    monkeypatch.setattr(observe, "_HEADING", observe._HEADING + 2)  # read by the inlined _own
+    assert fingerprint(observe._build.py_func) != base
+    monkeypatch.undo()
+    monkeypatch.setattr(_complex.cmul, "py_func", lambda ar, ai, br, bi, fused: (ar, ai))  # a helper
+    assert fingerprint(observe._build.py_func) != base
+
+
+@needs_numba
+def test_the_observation_kernel_takes_its_offsets_from_the_layout():
+    """Catches offsets the kernel would write that are not the layout's (every optional field)."""
+    from uuv_env.kernels.observe import kernel_offsets
+    from uuv_env.observations import ObservationLayout
+
+    lay = ObservationLayout(9, 3, slot_offset=True, max_neighbours=4)
+    off = kernel_offsets(lay)
+    assert (off.nb_start, off.nb_size, off.ob_start) == (lay.neighbour_start, lay.neighbour_size,
+                                                         lay.obstacle_start)
+    assert (off.slot_offset, off.vehicle_id, off.present) == tuple(
+        lay.neighbour[f].start for f in ("slot_offset", "vehicle_id", "present"))
+    assert kernel_offsets(ObservationLayout(9, 0)).slot_offset == -1

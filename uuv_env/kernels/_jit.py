@@ -1,29 +1,110 @@
-"""numba plumbing shared by the kernels: the compile options and a fused multiply-add.
+"""numba plumbing shared by the kernels: the compile options, the compile cache and a fused
+multiply-add.
 
-Every kernel is compiled with ``cache=True`` (the machine code is kept in ``__pycache__`` or in
-``NUMBA_CACHE_DIR``), without ``fastmath`` (IEEE semantics, no reassociation, no contraction of
-a multiply and an add into one instruction) and without ``parallel`` (one thread, like the numpy
-path). The only fused multiply-add is the explicit :func:`fma`, used where numpy's own complex
-multiply fuses (:mod:`uuv_env.kernels.probe`).
+Every kernel is compiled without ``fastmath`` (IEEE semantics, no reassociation, no contraction
+of a multiply and an add into one instruction) and without ``parallel`` (one thread, like the
+numpy path), and cached on disk. The only fused multiply-add is the explicit :func:`fma`, used
+where numpy's own complex multiply fuses (:mod:`uuv_env.kernels.probe`).
+
+The cache. numba compiles a global that a kernel reads (an offset such as
+``uuv_env.observations``' own-block layout, a constant of ``uuv_env.channel``) into the machine
+code as a constant, and numba's own cache is invalidated only when the kernel's source file
+changes, not when a constant or a jitted helper in another file does. :class:`KernelCache` adds
+to each entry's key a fingerprint of the kernel's bytecode, the values of the constant globals
+it reads and, recursively, the same of every jitted helper it calls, so a changed offset or
+helper compiles afresh instead of loading stale machine code.
 """
 
 from __future__ import annotations
 
+import hashlib
+import types
+
 import numba
+import numpy as np
+from numba.core.caching import FunctionCache
+from numba.core.dispatcher import Dispatcher
 from numba.extending import intrinsic
 
-__all__ = ["jit", "inline", "fma"]
+__all__ = ["jit", "inline", "fma", "KernelCache", "fingerprint"]
+
+_OPTIONS = dict(fastmath=False, parallel=False, nogil=True)
+
+
+def _constant(value) -> str | None:
+    """A deterministic text of a constant global (numbers, strings, numpy scalars and arrays,
+    tuples of them); None for anything else (modules, classes, functions)."""
+    if isinstance(value, (bool, int, float, complex, str, bytes, np.generic)):
+        return repr(value)
+    if isinstance(value, np.ndarray):
+        return f"{value.dtype.str}{value.shape}{hashlib.sha256(value.tobytes()).hexdigest()}"
+    if isinstance(value, (tuple, slice)):
+        items = (value.start, value.stop, value.step) if isinstance(value, slice) else value
+        parts = [_constant(v) if v is not None else "None" for v in items]
+        return None if None in parts else f"{type(value).__name__}({','.join(parts)})"
+    return None
+
+
+def fingerprint(func) -> str:
+    """sha256 of ``func``'s bytecode and constants, the constant globals it reads and the same
+    of every jitted function it calls, recursively (what the compiled code depends on beyond
+    its own source file)."""
+    digest = hashlib.sha256()
+    seen: set[int] = set()
+    todo = [func]
+    while todo:
+        f = todo.pop()
+        if id(f) in seen:
+            continue
+        seen.add(id(f))
+        digest.update(f.__qualname__.encode())
+        codes = [f.__code__]
+        while codes:
+            code = codes.pop()
+            digest.update(code.co_code)
+            nested = [c for c in code.co_consts if isinstance(c, types.CodeType)]
+            codes.extend(nested)
+            digest.update(repr([_constant(c) for c in code.co_consts if c not in nested]).encode())
+            for name in code.co_names:
+                value = f.__globals__.get(name)
+                if isinstance(value, Dispatcher):
+                    todo.append(value.py_func)
+                    continue
+                text = _constant(value)
+                if text is not None:
+                    digest.update(f"{name}={text};".encode())
+    return digest.hexdigest()
+
+
+class KernelCache(FunctionCache):
+    """numba's on-disk function cache whose index key also holds :func:`fingerprint`."""
+
+    _fingerprint: str | None = None
+
+    def _index_key(self, sig, codegen):
+        if self._fingerprint is None:  # on first use: every helper of the module exists by then
+            self._fingerprint = fingerprint(self._py_func)
+        return super()._index_key(sig, codegen) + (self._fingerprint,)
+
+
+def _compile(func, **options):
+    disp = numba.njit(cache=False, **_OPTIONS, **options)(func)
+    try:
+        disp._cache = KernelCache(disp.py_func)
+    except Exception:  # a numba whose cache machinery differs: its own cache, keyed on the source
+        disp.enable_caching()
+    return disp
 
 
 def jit(func):
     """``numba.njit`` with the kernels' options (cached, no fastmath, no threads)."""
-    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True)(func)
+    return _compile(func)
 
 
 def inline(func):
     """:func:`jit` for helpers called in the loops, inlined into the caller at numba's IR level
     (a plain call that takes arrays pays their reference counting on every call)."""
-    return numba.njit(cache=True, fastmath=False, parallel=False, nogil=True, inline="always")(func)
+    return _compile(func, inline="always")
 
 
 @intrinsic

@@ -16,19 +16,38 @@ the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) befor
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from .. import navigation
-from ..channel import MESSAGE_WIDTH
+from ..channel import MESSAGE_FIELDS, MESSAGE_VECTORS, MESSAGE_WIDTH, message_pair
 from ..comms import offdiag
-from ..observations import ObservationBuilder
+from ..observations import NEIGHBOUR_FROM_MESSAGE, OWN_ROTATED, ObservationBuilder, ObservationLayout
 from ._complex import cmul
 from ._jit import inline, jit
 
-__all__ = ["KernelObservations", "supports"]
+__all__ = ["KernelObservations", "KernelOffsets", "kernel_offsets", "supports"]
 
 _F32_INF = np.float32(np.inf)
+
+# Offsets that no configuration changes, taken from the numpy modules that define them (numba
+# compiles a global as a constant; the kernels' cache key covers the values, uuv_env/kernels/_jit.py).
+_OWN = ObservationLayout(2, 0).own
+_HEADING, _SLOT_ERROR, _SLOT_ERROR_RATE = (_OWN[f].start for f in ("heading", "slot_error", "slot_error_rate"))
+_SLOT_VELOCITY, _SLOT_ACCELERATION = _OWN["slot_velocity"].start, _OWN["slot_acceleration"].start
+_BODY_VELOCITY, _PINNED = _OWN["body_velocity"].start, _OWN["pinned"].start
+#: message fields (float index into a held message, uuv_env.channel.MESSAGE_FIELDS)
+_MSG_X, _MSG_Y, _MSG_VX, _MSG_VY = (MESSAGE_FIELDS.index(f) for f in ("x", "y", "vx", "vy"))
+_MSG_FLOATS = 2 * MESSAGE_WIDTH
+#: the complex entries of a message rotated into the receiver's body frame
+_ROTATED = message_pair(MESSAGE_VECTORS[0][0], MESSAGE_VECTORS[-1][1])
+_MSG_ROTATED_START, _MSG_ROTATED_STOP = _ROTATED.start, _ROTATED.stop
+_NEIGHBOUR = ObservationLayout(2, 0).neighbour  # the fields every neighbour block starts with
+_FROM_MESSAGE, _AGE, _LINK = (_NEIGHBOUR[f].start for f in (NEIGHBOUR_FROM_MESSAGE[0][0], "age", "link"))
+_OBSTACLE = ObservationLayout(2, 1).obstacle
+_OB_SIZE = ObservationLayout(2, 1).obstacle_size
+_OB_POSITION, _OB_RADIUS, _OB_PRESENT = (_OBSTACLE[f].start for f in ("rel_position", "radius", "present"))
 
 
 def supports(config) -> bool:
@@ -52,16 +71,16 @@ def _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, 
     without reference access; :meth:`KernelObservations._own_error`)."""
     x_c, x_s = kc[b, i], ks[b, i]
     ex, ey = own_ex[b, i], own_ey[b, i]
-    obs[b, i, 0] = np.float32(x_c)
-    obs[b, i, 1] = np.float32(x_s)
-    _pair(obs, b, i, 2, ex, ey, x_c, x_s, body, fused)
-    _pair(obs, b, i, 4, kevx[b, i], kevy[b, i], x_c, x_s, body, fused)
-    _pair(obs, b, i, 6, svel[b, i, 0], svel[b, i, 1], x_c, x_s, body, fused)
-    _pair(obs, b, i, 8, sacc[b, i, 0], sacc[b, i, 1], x_c, x_s, body, fused)
-    obs[b, i, 10] = np.float32(ku[b, i])
-    obs[b, i, 11] = np.float32(kv[b, i])
-    obs[b, i, 12] = np.float32(kr[b, i])
-    obs[b, i, 13] = np.float32(pinning[i])
+    obs[b, i, _HEADING] = np.float32(x_c)
+    obs[b, i, _HEADING + 1] = np.float32(x_s)
+    _pair(obs, b, i, _SLOT_ERROR, ex, ey, x_c, x_s, body, fused)
+    _pair(obs, b, i, _SLOT_ERROR_RATE, kevx[b, i], kevy[b, i], x_c, x_s, body, fused)
+    _pair(obs, b, i, _SLOT_VELOCITY, svel[b, i, 0], svel[b, i, 1], x_c, x_s, body, fused)
+    _pair(obs, b, i, _SLOT_ACCELERATION, sacc[b, i, 0], sacc[b, i, 1], x_c, x_s, body, fused)
+    obs[b, i, _BODY_VELOCITY] = np.float32(ku[b, i])
+    obs[b, i, _BODY_VELOCITY + 1] = np.float32(kv[b, i])
+    obs[b, i, _BODY_VELOCITY + 2] = np.float32(kr[b, i])
+    obs[b, i, _PINNED] = np.float32(pinning[i])
 
 
 @inline
@@ -93,9 +112,9 @@ def _nearest(b, i, kx, ky, held, hist, stale, link, step, ring, k, senders, dist
             continue
         h = np.int64(held[b, i, j])
         if h <= np.int64(step[b]) - ring:
-            px, py = stale[b, i, j, 0], stale[b, i, j, 1]
+            px, py = stale[b, i, j, _MSG_X], stale[b, i, j, _MSG_Y]
         else:
-            px, py = hist[b, h & mask, j, 0], hist[b, h & mask, j, 1]
+            px, py = hist[b, h & mask, j, _MSG_X], hist[b, h & mask, j, _MSG_Y]
         rx, ry = px - hx, py - hy
         d2 = rx * rx + ry * ry
         if not d2 < _F32_INF:  # NaN or inf: never selected (as the numpy path's bit keys)
@@ -128,29 +147,28 @@ def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, 
         rad = obstacles[o, 2] * pres
     if body:
         ox, oy = cc * ox + ss * oy, cc * oy - ss * ox
-    obs[b, i, at] = np.float32(ox)
-    obs[b, i, at + 1] = np.float32(oy)
-    obs[b, i, at + 2] = np.float32(rad)
-    obs[b, i, at + 3] = np.float32(pres)
+    obs[b, i, at + _OB_POSITION] = np.float32(ox)
+    obs[b, i, at + _OB_POSITION + 1] = np.float32(oy)
+    obs[b, i, at + _OB_RADIUS] = np.float32(rad)
+    obs[b, i, at + _OB_PRESENT] = np.float32(pres)
 
 
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
-           obstacles, low, high, flags, cp, nb_start, nb_size, k, offset_at, id_at, ob_start, n_ob,
-           noise_x, noise_y, sonar, seen, centre):
-    """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N));
-    ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: navigating, restricted,
-    body, fused, nearest, slot_offset, ranging noise;
+           obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre):
+    """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N)); ``lay``: where each
+    field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
+    ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
     ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block;
     ``sonar``: the obstacle blocks come from the sonar's memory ``seen`` (B, N, K) and ``centre``
     (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them."""
-    navigating, body, fused, nearest, with_offset, ranging = (  # flags[1] is used by _own_error
-        flags[0], flags[2], flags[3], flags[4], flags[5], flags[6])
+    navigating, body, fused, nearest, with_offset, ranging = flags
+    nb_start, nb_size, offset_at, id_at, present_at, ob_start = lay
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
     near_d2 = np.empty(max(k, 1), np.float32)
     nbv, n = held.shape[0], held.shape[1]
     mask = ring - 1
-    m2 = 2 * MESSAGE_WIDTH
+    m2 = _MSG_FLOATS
     senders = np.empty(max(k, 1), np.int64)
     order = np.empty(max(n_ob, 1), np.int64)
     surf = np.empty(max(n_ob, 1), np.float64)
@@ -186,22 +204,24 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     hb = h & mask
                     for f in range(m2):
                         msg[f] = hist[b, hb, j, f]
-                msg[0] -= x32
-                msg[1] -= y32
-                msg[2] -= vx32
-                msg[3] -= vy32
+                msg[_MSG_X] -= x32
+                msg[_MSG_Y] -= y32
+                msg[_MSG_VX] -= vx32
+                msg[_MSG_VY] -= vy32
                 if ranging:
                     blk = j if j < i else j - 1
-                    msg[0] += noise_x[b, i, blk]
-                    msg[1] += noise_y[b, i, blk]
+                    msg[_MSG_X] += noise_x[b, i, blk]
+                    msg[_MSG_Y] += noise_y[b, i, blk]
                 if body:
-                    for p in range(5):
+                    for p in range(_MSG_ROTATED_START, _MSG_ROTATED_STOP):
                         msg[2 * p], msg[2 * p + 1] = cmul(msg[2 * p], msg[2 * p + 1], c32, ms32, fused)
+                o = at + _FROM_MESSAGE
                 for f in range(m2):
-                    flat[base + at + f] = _clip(msg[f], low[at + f], high[at + f])
-                o = at + m2
+                    flat[base + o + f] = _clip(msg[f], low[o + f], high[o + f])
+                o = at + _AGE
                 flat[base + o] = _clip(np.float32(np.int64(step[b]) - h) * cp, low[o], high[o])
-                flat[base + o + 1] = _clip(np.float32(link[b, i, j]), low[o + 1], high[o + 1])
+                o = at + _LINK
+                flat[base + o] = _clip(np.float32(link[b, i, j]), low[o], high[o])
                 if with_offset:
                     ore = (kx[b, j] - kex[b, j]) - (kx[b, i] - kex[b, i])
                     oim = (ky[b, j] - key[b, j]) - (ky[b, i] - key[b, i])
@@ -213,7 +233,8 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                 if nearest:
                     o = at + id_at
                     flat[base + o] = _clip(np.float32(j / (n - 1)), low[o], high[o])
-                    flat[base + o + 1] = _clip(np.float32(1.0), low[o + 1], high[o + 1])
+                    o = at + present_at
+                    flat[base + o] = _clip(np.float32(1.0), low[o], high[o])
             if n_ob:
                 px, py = kx[b, i], ky[b, i]
                 if navigating:
@@ -228,13 +249,13 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                         sd = math.hypot(obstacles[o, 0] - px, obstacles[o, 1] - py) - obstacles[o, 2]
                     got = _keep_smallest(surf, order, got, n_ob, sd, o)
                 for q in range(n_ob):
-                    at = ob_start + 4 * q
+                    at = ob_start + _OB_SIZE * q
                     if sonar:
                         _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py,
                                      kc[b, i], ks[b, i], body)
                         continue
                     if q >= got:
-                        for f in range(4):
+                        for f in range(_OB_SIZE):
                             obs[b, i, at + f] = 0.0
                         continue
                     o = order[q]
@@ -242,10 +263,10 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     if body:
                         cc, ss = kc[b, i], ks[b, i]
                         ox, oy = cc * ox + ss * oy, cc * oy - ss * ox
-                    obs[b, i, at] = np.float32(ox)
-                    obs[b, i, at + 1] = np.float32(oy)
-                    obs[b, i, at + 2] = np.float32(obstacles[o, 2])
-                    obs[b, i, at + 3] = 1.0
+                    obs[b, i, at + _OB_POSITION] = np.float32(ox)
+                    obs[b, i, at + _OB_POSITION + 1] = np.float32(oy)
+                    obs[b, i, at + _OB_RADIUS] = np.float32(obstacles[o, 2])
+                    obs[b, i, at + _OB_PRESENT] = 1.0
             for f in range(nb_start):  # the own block (the neighbours are clipped as written)
                 flat[base + f] = _clip(flat[base + f], low[f], high[f])
             for f in range(ob_start, width):
@@ -259,10 +280,62 @@ def _by_env(channel) -> np.ndarray:
 
 #: the Kinematics attributes handed to the kernel, in this order (unpacked once in ``_build``)
 _FIELDS = ("x", "u", "v", "r", "c", "s", "vx", "vy", "y", "ex", "ey", "evx", "evy")
-#: the own block as the kernel writes it (checked against the layout at construction)
-_OWN = {"heading": slice(0, 2), "slot_error": slice(2, 4), "slot_error_rate": slice(4, 6),
-        "slot_velocity": slice(6, 8), "slot_acceleration": slice(8, 10),
-        "body_velocity": slice(10, 13), "pinned": slice(13, 14)}
+
+
+class KernelOffsets(NamedTuple):
+    """The offsets of the observation vector that depend on the configuration, taken from its
+    :class:`uuv_env.observations.ObservationLayout` when the stage is built and handed to the
+    kernel as an argument (:func:`kernel_offsets`): where the neighbour and obstacle blocks
+    start, the neighbour block's size, and the start inside a neighbour block of the optional
+    fields (-1: the layout has no such field). The offsets that no configuration changes are
+    module constants taken from :mod:`uuv_env.observations` and :mod:`uuv_env.channel`."""
+
+    nb_start: int
+    nb_size: int
+    slot_offset: int
+    vehicle_id: int
+    present: int
+    ob_start: int
+
+
+class KernelFlags(NamedTuple):
+    """The options ``_build`` branches on."""
+
+    navigating: bool
+    body: bool
+    fused: bool
+    nearest: bool
+    slot_offset: bool
+    ranging: bool
+
+
+#: the own fields the kernel writes, with their widths (checked against the layout)
+_OWN_WIDTHS = {"heading": 2, "slot_error": 2, "slot_error_rate": 2, "slot_velocity": 2,
+               "slot_acceleration": 2, "body_velocity": 3, "pinned": 1}
+#: the own fields the kernel rotates into the body frame (``_own``)
+_OWN_ROTATED = ("slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration")
+
+
+def kernel_offsets(layout) -> KernelOffsets:
+    """The :class:`KernelOffsets` of an :class:`uuv_env.observations.ObservationLayout`; raises
+    ``AssertionError`` if its blocks are not those the kernel writes."""
+    own, nb = layout.own, layout.neighbour
+    widths = {name: sl.stop - sl.start for name, sl in own.items()}
+    if own != _OWN or widths != _OWN_WIDTHS or tuple(OWN_ROTATED) != _OWN_ROTATED:
+        raise AssertionError(f"own block {widths} (rotated {OWN_ROTATED}): the observation kernel "
+                             f"writes {_OWN_WIDTHS} (rotated {_OWN_ROTATED})")
+    if any(nb[name] != sl for name, sl in _NEIGHBOUR.items()) or layout.obstacle != _OBSTACLE:
+        raise AssertionError("the neighbour or obstacle block does not start with the fields the "
+                             "observation kernel writes")
+    first, last = NEIGHBOUR_FROM_MESSAGE[0][0], NEIGHBOUR_FROM_MESSAGE[-1][0]
+    if nb[last].stop - nb[first].start != _MSG_FLOATS:
+        raise AssertionError("the neighbour block must copy the whole message (the kernel copies "
+                             f"{_MSG_FLOATS} floats)")
+
+    def at(name):
+        return nb[name].start if name in nb else -1
+    return KernelOffsets(layout.neighbour_start, layout.neighbour_size, at("slot_offset"), at("vehicle_id"),
+                         at("present"), layout.obstacle_start)
 
 
 class KernelObservations(ObservationBuilder):
@@ -277,16 +350,9 @@ class KernelObservations(ObservationBuilder):
         super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
         if not supports(config):
             raise ValueError("KernelObservations: this configuration has no kernel")
-        if dict(layout.own) != _OWN or layout.neighbour["age"].start != 2 * MESSAGE_WIDTH \
-                or layout.neighbour["link"].start != 2 * MESSAGE_WIDTH + 1:
-            raise AssertionError("the observation layout no longer matches the kernel")
-        nb = layout.neighbour
-        self._offset_at = nb["slot_offset"].start if layout.slot_offset else -1
-        self._id_at = nb["vehicle_id"].start if layout.nearest else -1
-        if layout.nearest and nb["present"].start != self._id_at + 1:
-            raise AssertionError("vehicle_id and present must be adjacent in the neighbour block")
-        self._flags = np.array([self._navigating, self._restricted, self._body, bool(fused),
-                                layout.nearest, layout.slot_offset, config.ranging_noise > 0.0])
+        self._offsets = kernel_offsets(layout)
+        self._flags = KernelFlags(self._navigating, self._body, bool(fused), layout.nearest,
+                                  layout.slot_offset, config.ranging_noise > 0.0)
         self._no_noise = np.zeros((1, 1, 1), np.float32)
         self._no_seen, self._no_centre = np.zeros((1, 1, 1), bool), np.zeros((1, 1, 1, 2))
         self._access = np.ascontiguousarray(access, dtype=np.float64)
@@ -329,6 +395,5 @@ class KernelObservations(ObservationBuilder):
                np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._pinning, channel.held,
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
                int(channel.ring), self._obstacles, self.low, self.high, self._flags, self._cp,
-               lay.neighbour_start, lay.neighbour_size, lay.num_neighbours, self._offset_at,
-               self._id_at, lay.obstacle_start, lay.num_obstacles, nx, ny, *self._sonar_memory())
+               self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory())
         return obs
