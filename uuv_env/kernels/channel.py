@@ -21,7 +21,7 @@ from .. import link
 from ..channel import MESSAGE_FIELDS, AcousticChannel
 from ..comms import _PURPOSE_DELAY_LOSS
 from ._jit import inline, jit
-from .kinematics import pack_and_broadcast
+from .kinematics import PACKED_FIELDS, pack_and_broadcast
 
 __all__ = ["KernelChannel", "distances", "supports_link"]
 
@@ -137,9 +137,9 @@ class KernelChannel(AcousticChannel):
         # that the numpy methods index.
         self.history_by_env = np.zeros((num_envs, self.ring) + self.history.shape[2:], self.history.dtype)
         self.history = self.history_by_env.transpose(1, 0, 2, 3)
-        if MESSAGE_FIELDS != ("x", "y", "vx", "vy", "ex", "ey", "evx", "evy", "cos_psi", "sin_psi", "r",
-                              "pinned"):
-            raise AssertionError("the message format no longer matches the kernels")
+        if sorted(MESSAGE_FIELDS) != sorted(PACKED_FIELDS):
+            raise AssertionError(f"message fields {MESSAGE_FIELDS}: the broadcast kernel writes "
+                                 f"{PACKED_FIELDS}")
         self._no_drift = np.zeros((num_envs, self.n, 2))
 
     def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,

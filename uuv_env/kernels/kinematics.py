@@ -14,10 +14,18 @@ import math
 
 import numpy as np
 
+from ..channel import MESSAGE_FIELDS
 from ..kinematics import Kinematics
 from ._jit import jit
 
-__all__ = ["kinematics", "pack_and_broadcast"]
+__all__ = ["kinematics", "pack_and_broadcast", "PACKED_FIELDS"]
+
+#: the message fields ``_pack`` writes (``uuv_env.channel.MESSAGE_FIELDS``, in any order)
+PACKED_FIELDS = ("x", "y", "vx", "vy", "ex", "ey", "evx", "evy", "cos_psi", "sin_psi", "r", "pinned")
+_X, _Y, _VX, _VY, _EX, _EY, _EVX, _EVY, _COS, _SIN, _R, _PINNED = (
+    MESSAGE_FIELDS.index(f) for f in PACKED_FIELDS)
+#: the float columns a vehicle without the reference sends as zeros (its slot error and rate)
+_SENT_ERROR = (_EX, _EY, _EVX, _EVY)
 
 
 @jit
@@ -77,15 +85,15 @@ def _pack(step, mask, x, y, vx, vy, ex, ey, evx, evy, c, s, r, pinning, drift, n
             if navigating:
                 e0, e1 = e0 + drift[b, i, 0], e1 + drift[b, i, 1]
             msg = ring[b, slot, i]
-            msg[0], msg[1] = np.float32(x[b, i]), np.float32(y[b, i])
-            msg[2], msg[3] = np.float32(vx[b, i]), np.float32(vy[b, i])
-            msg[4], msg[5] = np.float32(e0), np.float32(e1)
-            msg[6], msg[7] = np.float32(evx[b, i]), np.float32(evy[b, i])
+            msg[_X], msg[_Y] = np.float32(x[b, i]), np.float32(y[b, i])
+            msg[_VX], msg[_VY] = np.float32(vx[b, i]), np.float32(vy[b, i])
+            msg[_EX], msg[_EY] = np.float32(e0), np.float32(e1)
+            msg[_EVX], msg[_EVY] = np.float32(evx[b, i]), np.float32(evy[b, i])
             if restricted:
-                for f in range(4, 8):
+                for f in _SENT_ERROR:
                     msg[f] = msg[f] * access32[i]
-            msg[8], msg[9] = np.float32(c[b, i]), np.float32(s[b, i])
-            msg[10], msg[11] = np.float32(r[b, i]), np.float32(pinning[i])
+            msg[_COS], msg[_SIN] = np.float32(c[b, i]), np.float32(s[b, i])
+            msg[_R], msg[_PINNED] = np.float32(r[b, i]), np.float32(pinning[i])
 
 
 def pack_and_broadcast(channel, step: np.ndarray, kin: Kinematics, drift: np.ndarray) -> None:
