@@ -122,3 +122,48 @@ def test_builder_writes_each_named_field_world_frame():
     np.testing.assert_allclose(lay.neighbours(obs, "slot_offset"), slots[:, others] - slots[:, :, None],
                                atol=1e-3)
     assert np.all(lay.obstacles(obs, "present")[..., 0] == 1.0)
+
+
+def test_the_field_table_says_which_fields_the_body_frame_rotates():
+    """Catches the table of uuv_env/observation_fields.py and the builder disagreeing on which
+    fields are body-frame vectors: from the same state, exactly the rows marked ``rotated``
+    differ between obs_frame="world" and "body"."""
+    from uuv_env.core import Core
+    from uuv_env.env import make_config
+
+    out = {}
+    for frame in ("world", "body"):
+        core = Core(make_config("obstacle-v2", obs_frame=frame, max_neighbours=4), num_envs=2)
+        core.reset(seeds=3)
+        for _ in range(5):
+            obs = core.step(np.full((2, core.n, 2), 0.4)).obs
+        out[frame] = obs
+    lay = core.layout
+    for start, rows in lay.blocks():
+        at = start
+        for row in rows:
+            w, b = out["world"][..., at:at + row.width], out["body"][..., at:at + row.width]
+            if np.any(w):  # an all-zero field (say, no obstacle in view) tells nothing
+                assert np.array_equal(w, b) != row.rotated, (start, row.name)
+            at += row.width
+
+
+def test_bounds_follow_the_field_table():
+    """Catches a bound written by hand that the field table does not say."""
+    from uuv_env.observation_fields import ALL
+
+    lay = ObservationLayout(5, 2, slot_offset=True, max_neighbours=3, plan=True)
+    per = dict(one=1.0, position=500.0, velocity=10.0, relative_velocity=20.0, rate=5.0,
+               acceleration=10.0, age=60.0, link=2.0)
+    lo, hi = lay.bounds(500.0, 10.0, 60.0, link=2.0)
+    facts = {f.name: f for f in ALL}
+    for start, rows in lay.blocks():
+        at = start
+        for row in rows:
+            kinds = [row.bound] * row.width
+            if row.last:
+                kinds[-1] = facts[row.last].bound
+            for q, kind in enumerate(kinds):
+                assert hi[at + q] == np.float32(per[kind]), (row.name, q)
+                assert lo[at + q] == (-hi[at + q] if row.signed else 0.0), (row.name, q)
+            at += row.width

@@ -5,8 +5,8 @@ The model (delay rounding, "keep the newest", loss, the buffer pre-fill) is desc
 implements it for B environments of N vehicles:
 
 - ``history`` (H, B, N, M) complex64: the ring of broadcast messages, indexed by
-  ``send_step % H``; H is a power of two at least ``depth + 8`` so that a held message is
-  normally still in it;
+  ``send_step % H``; H (:func:`ring_length`) is a power of two at least ``depth + 8`` so that
+  a held message is normally still in it;
 - ``stale`` (B, N, N, M) complex64: a copy of each held message older than the ring (made
   just before its ring slot is overwritten);
 - ``held`` (B, N, N) int32: the send step of the message receiver i holds of sender j;
@@ -31,7 +31,8 @@ from . import comms, link
 from .comms import offdiag
 from .kinematics import Kinematics
 
-__all__ = ["AcousticChannel", "MESSAGE_FIELDS", "MESSAGE_WIDTH", "MESSAGE_VECTORS", "message_pair"]
+__all__ = ["AcousticChannel", "MESSAGE_FIELDS", "MESSAGE_WIDTH", "MESSAGE_VECTORS", "message_pair",
+           "RING_MARGIN", "ring_length", "ring_bytes"]
 
 #: Fields of one broadcast message, world frame. A vehicle that may not know the reference
 #: sends zeros as its slot error and rate; the slot error it sends includes its navigation drift.
@@ -46,7 +47,21 @@ _INDEX = {name: i for i, name in enumerate(MESSAGE_FIELDS)}
 _SOURCE = {"x": "x", "y": "y", "vx": "vx", "vy": "vy", "ex": "ex", "ey": "ey", "evx": "evx",
            "evy": "evy", "cos_psi": "c", "sin_psi": "s", "r": "r"}
 _PACK = tuple((_INDEX[name], attr) for name, attr in _SOURCE.items())
-_RING_MARGIN = 8
+#: Steps the ring keeps beyond the deepest delay.
+RING_MARGIN = 8
+
+
+def ring_length(depth: int) -> int:
+    """Length H of the ring for messages up to ``depth - 1`` steps old: the smallest power of
+    two >= ``depth + RING_MARGIN`` (a power of two, so that ``send_step % H`` is a mask)."""
+    return 1 << (int(depth) + RING_MARGIN - 1).bit_length()
+
+
+def ring_bytes(depth: int, n: int) -> int:
+    """Bytes per environment of the ring (H x ``n`` messages) and of the copies of held
+    messages older than it (``n`` x ``n`` messages): what :class:`AcousticChannel` allocates
+    as ``history`` and ``stale``."""
+    return (ring_length(depth) * n + n * n) * MESSAGE_WIDTH * np.dtype(np.complex64).itemsize
 
 
 def message_pair(first: str, last: str | None = None) -> slice:
@@ -87,7 +102,7 @@ class AcousticChannel:
         self._navigating = config.nav_drift > 0.0
         self._range = config.topology == "range"
         self.depth = config.delay_steps_max + 1
-        self.ring = 1 << int(np.ceil(np.log2(self.depth + _RING_MARGIN)))  # a power of two
+        self.ring = ring_length(self.depth)
         self._ring_mask = self.ring - 1
         m = MESSAGE_WIDTH
         self.history = np.zeros((self.ring, b, n, m), np.complex64)

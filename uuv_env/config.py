@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .channel import ring_bytes
 from .dynamics import PRESETS, VehicleParams
 from .finned import FINNED_PRESETS, FinnedParams
 from .kernels import BACKENDS
@@ -60,10 +61,6 @@ MIN_RENDER_SIZE = 96
 #: Largest ``max_cycles``: the step counter is an int32.
 MAX_CYCLES_LIMIT = 2**31 - 1
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
-# Mirrors of uuv_env.channel's ring layout (tests/test_config_bounds.py checks them against it):
-# each message is 6 complex64 entries; the ring keeps 8 steps of margin, rounded up to 2^k.
-_MESSAGE_BYTES = 6 * 8
-_RING_MARGIN = 8
 
 
 def _bad(name: str, value: Any, expected: str) -> ValueError:
@@ -337,17 +334,13 @@ class EnvConfig:
         _finite("sonar_range_noise", self.sonar_range_noise, 0.0, 100.0)
 
     def delay_ring_bytes(self) -> float:
-        """Estimated bytes per environment of the delayed-message ring of ``uuv_env.core``
-        (``ring`` steps x N messages, ring = the next power of two >= delay steps + 1 + margin)
-        plus its copy of held messages older than the ring (N x N messages). A float: inf when
-        the delay in control steps is beyond any array size."""
-        steps = self.max_delay / float(self.control_period)
-        n = int(self.num_vehicles)
-        if not steps < 2.0**50:
+        """Bytes per environment of the channel's delayed-message ring and its copy of held
+        messages older than the ring (:func:`uuv_env.channel.ring_bytes` of the deepest delay,
+        ``delay_steps_max + 1`` steps). A float: inf when the delay in control steps is beyond
+        any array size."""
+        if not self.max_delay / float(self.control_period) < 2.0**50:
             return math.inf
-        depth = int(math.ceil(steps - 1e-9)) + 1
-        ring = 1 << int(math.ceil(math.log2(depth + _RING_MARGIN)))
-        return float((ring * n + n * n) * _MESSAGE_BYTES)
+        return float(ring_bytes(self.delay_steps_max + 1, int(self.num_vehicles)))
 
     def _check_delay_ring(self) -> None:
         need = self.delay_ring_bytes()

@@ -65,210 +65,36 @@ fill the vector as complex64 pairs (x + iy).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from functools import cached_property
-
 import numpy as np
 
 from . import navigation
-from .channel import MESSAGE_FIELDS, MESSAGE_WIDTH, AcousticChannel, message_pair
+from .channel import MESSAGE_FIELDS, MESSAGE_VECTORS, MESSAGE_WIDTH, AcousticChannel, message_pair
 from .comms import offdiag
 from .kinematics import Kinematics
-from .plan_view import (NEIGHBOUR_PLAN_FIELDS, design_offsets, freshest_leader_steps, neighbour_plan,
-                        own_plan)
+from .observation_fields import (NEIGHBOUR, NEIGHBOUR_ID, OBSTACLE, OWN, SLOT_OFFSET, TYPICAL_SCALES,
+                                 names_and_widths, rotated)
+from .observation_layout import ObservationLayout, obstacle_block, observation_scales
+from .plan_view import design_offsets, freshest_leader_steps, neighbour_plan, own_plan
 
 __all__ = ["ObservationLayout", "ObservationBuilder", "OWN_FIELDS", "NEIGHBOUR_FIELDS",
            "NEIGHBOUR_FIELDS_WITH_OFFSET", "NEIGHBOUR_ID_FIELDS", "OBSTACLE_FIELDS", "NEIGHBOUR_FROM_MESSAGE",
-           "OWN_ROTATED", "obstacle_block", "offdiag"]
+           "OWN_ROTATED", "TYPICAL_SCALES", "obstacle_block", "observation_scales", "offdiag"]
 
-OWN_FIELDS = (("heading", 2), ("slot_error", 2), ("slot_error_rate", 2), ("slot_velocity", 2),
-              ("slot_acceleration", 2), ("body_velocity", 3), ("pinned", 1))
-NEIGHBOUR_FIELDS = (("rel_position", 2), ("rel_velocity", 2), ("error", 2), ("error_rate", 2),
-                    ("heading", 2), ("yaw_rate", 1), ("pinned", 1), ("age", 1), ("link", 1))
+#: ``(name, width)`` of each field of a block, from the table of :mod:`uuv_env.observation_fields`.
+OWN_FIELDS = names_and_widths(OWN)
+NEIGHBOUR_FIELDS = names_and_widths(NEIGHBOUR)
 #: The neighbour block with the design field (``EnvConfig.obs_slot_offset``).
-NEIGHBOUR_FIELDS_WITH_OFFSET = NEIGHBOUR_FIELDS + (("slot_offset", 2),)
+NEIGHBOUR_FIELDS_WITH_OFFSET = names_and_widths(NEIGHBOUR + SLOT_OFFSET)
 #: Fields appended to the neighbour block with ``EnvConfig.max_neighbours`` (k nearest).
-NEIGHBOUR_ID_FIELDS = (("vehicle_id", 1), ("present", 1))
-OBSTACLE_FIELDS = (("rel_position", 2), ("radius", 1), ("present", 1))
+NEIGHBOUR_ID_FIELDS = names_and_widths(NEIGHBOUR_ID)
+OBSTACLE_FIELDS = names_and_widths(OBSTACLE)
 #: Neighbour fields copied from the held message, with the message fields they come from.
 NEIGHBOUR_FROM_MESSAGE = (("rel_position", ("x", "y")), ("rel_velocity", ("vx", "vy")),
                           ("error", ("ex", "ey")), ("error_rate", ("evx", "evy")),
                           ("heading", ("cos_psi", "sin_psi")), ("yaw_rate", ("r",)),
                           ("pinned", ("pinned",)))
 #: Own 2-D vectors expressed in the vehicle's body frame with ``obs_frame="body"``.
-OWN_ROTATED = ("slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration")
-
-@dataclass(frozen=True)
-class ObservationLayout:
-    """Where each quantity sits in the observation vector.
-
-    Attributes:
-        num_vehicles: N.
-        num_obstacles: K.
-        slot_offset: neighbour blocks carry the ``slot_offset`` field.
-        max_neighbours: None = one block per other vehicle, index order; k = ``min(k, N - 1)``
-            blocks of the nearest linked neighbours with ``vehicle_id`` and ``present``.
-        plan: neighbour blocks carry the broadcast plan (``plan_*`` fields; v2).
-        own: field -> slice into the vector.
-        neighbour_start, neighbour_size: neighbour k's block starts at
-            ``neighbour_start + k * neighbour_size``.
-        neighbour: field -> slice *within* a neighbour block.
-        obstacle_start, obstacle_size, obstacle: the same for obstacle blocks.
-        size: total length.
-    """
-
-    num_vehicles: int
-    num_obstacles: int
-    slot_offset: bool = False
-    max_neighbours: int | None = None
-    plan: bool = False
-
-    @classmethod
-    def for_config(cls, config) -> ObservationLayout:
-        """The layout of an :class:`uuv_env.config.EnvConfig`."""
-        return cls(config.num_vehicles, config.num_obstacles_obs, bool(config.obs_slot_offset),
-                   getattr(config, "max_neighbours", None),
-                   getattr(config, "plan_source", "current") == "messages")
-
-    @cached_property
-    def nearest(self) -> bool:
-        """Blocks of the k nearest linked neighbours (with ids) instead of every vehicle."""
-        return self.max_neighbours is not None
-
-    @cached_property
-    def num_neighbours(self) -> int:
-        """Number of neighbour blocks: N - 1, or ``min(max_neighbours, N - 1)``."""
-        n = self.num_vehicles - 1
-        return n if self.max_neighbours is None else min(int(self.max_neighbours), n)
-
-    @cached_property
-    def neighbour_fields(self) -> tuple[tuple[str, int], ...]:
-        base = NEIGHBOUR_FIELDS_WITH_OFFSET if self.slot_offset else NEIGHBOUR_FIELDS
-        if self.plan:
-            base = base + NEIGHBOUR_PLAN_FIELDS
-        return base + NEIGHBOUR_ID_FIELDS if self.nearest else base
-
-    @cached_property
-    def own(self) -> dict[str, slice]:
-        return _slices(OWN_FIELDS, 0)
-
-    @cached_property
-    def own_size(self) -> int:
-        return sum(w for _, w in OWN_FIELDS)
-
-    @cached_property
-    def neighbour(self) -> dict[str, slice]:
-        return _slices(self.neighbour_fields, 0)
-
-    @cached_property
-    def neighbour_size(self) -> int:
-        return sum(w for _, w in self.neighbour_fields)
-
-    @cached_property
-    def neighbour_start(self) -> int:
-        return self.own_size
-
-    @cached_property
-    def obstacle(self) -> dict[str, slice]:
-        return _slices(OBSTACLE_FIELDS, 0)
-
-    @cached_property
-    def obstacle_size(self) -> int:
-        return sum(w for _, w in OBSTACLE_FIELDS)
-
-    @cached_property
-    def obstacle_start(self) -> int:
-        return self.own_size + self.num_neighbours * self.neighbour_size
-
-    @cached_property
-    def size(self) -> int:
-        return self.obstacle_start + self.num_obstacles * self.obstacle_size
-
-    def neighbours(self, obs: np.ndarray, name: str) -> np.ndarray:
-        """Field ``name`` of every neighbour block: (..., num_neighbours, width)."""
-        blocks = obs[..., self.neighbour_start:self.obstacle_start]
-        blocks = blocks.reshape(obs.shape[:-1] + (self.num_neighbours, self.neighbour_size))
-        return blocks[..., self.neighbour[name]]
-
-    def obstacles(self, obs: np.ndarray, name: str) -> np.ndarray:
-        """Field ``name`` of every obstacle block: (..., K, width)."""
-        blocks = obs[..., self.obstacle_start:self.size]
-        blocks = blocks.reshape(obs.shape[:-1] + (self.num_obstacles, self.obstacle_size))
-        return blocks[..., self.obstacle[name]]
-
-    def own_field(self, obs: np.ndarray, name: str) -> np.ndarray:
-        """Own field ``name``: (..., width)."""
-        return obs[..., self.own[name]]
-
-    @staticmethod
-    def neighbour_index(n: int) -> np.ndarray:
-        """(N, N-1) index of the vehicle in each neighbour block of each vehicle (full layout)."""
-        return np.array([[j for j in range(n) if j != i] for i in range(n)], dtype=np.int64)
-
-    def neighbour_ids(self, obs: np.ndarray) -> np.ndarray:
-        """(..., N, num_neighbours) int64 index of the vehicle in each neighbour block of
-        observations (..., N, D): decoded from ``vehicle_id`` with ``max_neighbours`` (padding
-        blocks give 0: check ``present``), else the fixed index order."""
-        if not self.nearest:
-            full = self.neighbour_index(self.num_vehicles)
-            return np.broadcast_to(full, obs.shape[:-1] + full.shape[-1:])
-        vid = self.neighbours(obs, "vehicle_id")[..., 0]
-        return np.rint(np.asarray(vid, np.float64) * (self.num_vehicles - 1)).astype(np.int64)
-
-    def bounds(self, pos: float, vel: float, age: float, rate: float = 5.0,
-               acc: float = 10.0, link: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-        """Finite (low, high) float32 bounds of the vector (``link``: largest a_ij)."""
-        per = {"heading": 1.0, "body_velocity": vel, "slot_error": pos, "slot_error_rate": vel,
-               "slot_velocity": vel, "slot_acceleration": acc, "pinned": 1.0,
-               "rel_position": pos, "rel_velocity": 2 * vel, "error": pos, "error_rate": vel,
-               "yaw_rate": rate, "age": age, "link": link, "radius": pos, "present": 1.0,
-               "slot_offset": pos, "vehicle_id": 1.0, "plan_heading": 1.0, "plan_speed": vel,
-               "plan_turn_rate": rate, "plan_accel": acc, "plan_valid": 1.0}
-        lo, hi = np.empty(self.size, np.float32), np.empty(self.size, np.float32)
-        nonneg = {"pinned", "age", "link", "radius", "present", "vehicle_id", "plan_speed", "plan_valid"}
-
-        def fill(fields, base):
-            for name, sl in _slices(fields, base).items():
-                hi[sl] = per[name]
-                lo[sl] = 0.0 if name in nonneg else -per[name]
-        fill(OWN_FIELDS, 0)
-        hi[self.own["body_velocity"].start + 2] = rate
-        lo[self.own["body_velocity"].start + 2] = -rate
-        for k in range(self.num_neighbours):
-            fill(self.neighbour_fields, self.neighbour_start + k * self.neighbour_size)
-        for k in range(self.num_obstacles):
-            fill(OBSTACLE_FIELDS, self.obstacle_start + k * self.obstacle_size)
-        return lo, hi
-
-
-def _slices(fields, base: int) -> dict[str, slice]:
-    out, i = {}, base
-    for name, width in fields:
-        out[name] = slice(i, i + width)
-        i += width
-    return out
-
-
-def obstacle_block(x: np.ndarray, y: np.ndarray, obstacles: np.ndarray,
-                   layout: ObservationLayout) -> np.ndarray:
-    """Obstacle blocks (B, N, K, 4), world frame: the K nearest by distance to the surface
-    (relative centre, radius, present = 1), zero-padded when there are fewer than K."""
-    k = layout.num_obstacles
-    b, n = x.shape
-    block = np.zeros((b, n, k, layout.obstacle_size))
-    ob = obstacles
-    if ob.shape[0] == 0:
-        return block
-    dx = ob[None, None, :, 0] - x[..., None]
-    dy = ob[None, None, :, 1] - y[..., None]
-    surface = np.hypot(dx, dy) - ob[None, None, :, 2]
-    order = np.argsort(surface, axis=-1, kind="stable")[..., :k]
-    m = order.shape[-1]
-    block[..., :m, 0] = np.take_along_axis(dx, order, -1)
-    block[..., :m, 1] = np.take_along_axis(dy, order, -1)
-    block[..., :m, 2] = ob[order, 2]
-    block[..., :m, 3] = 1.0
-    return block
+OWN_ROTATED = rotated(OWN)
 
 
 def _pairs(fields: dict[str, slice], first: str, last: str | None = None) -> slice:
@@ -322,6 +148,14 @@ class ObservationBuilder:
                                      f"{sent} are")
         self._from_message = _pairs(layout.neighbour, NEIGHBOUR_FROM_MESSAGE[0][0],
                                     NEIGHBOUR_FROM_MESSAGE[-1][0])
+        # The body-frame rotations below are those the field table marks (rotated = True).
+        vectors = {pair for pair in MESSAGE_VECTORS}
+        turned = tuple(name for name, sent in NEIGHBOUR_FROM_MESSAGE if tuple(sent) in vectors) \
+            + ("slot_offset", "plan_heading")
+        if rotated(layout.neighbour_table) != tuple(
+                name for name in turned if name in layout.neighbour) \
+                or rotated(layout.obstacle_table) != ("rel_position",):
+            raise AssertionError("the builder rotates other fields than the field table marks")
         self._msg_position = message_pair("x")
         self._msg_rotated = message_pair("x", "sin_psi")
         self._mine = [MESSAGE_FIELDS.index(f) for f in ("x", "y", "vx", "vy")]
@@ -475,48 +309,3 @@ class ObservationBuilder:
             blk[..., p] = cc * ox + ss * oy
             blk[..., p + 1] = cc * oy - ss * ox
         return blk
-
-
-#: Typical magnitudes of each field (units of the field), for :func:`observation_scales`.
-TYPICAL_SCALES: dict[str, float] = {
-    "heading": 1.0, "slot_error": 5.0, "slot_error_rate": 1.0, "slot_velocity": 1.0,
-    "slot_acceleration": 0.1, "body_velocity": 1.0, "yaw_rate": 0.1, "pinned": 1.0,
-    "rel_position": 20.0, "rel_velocity": 1.0, "error": 5.0, "error_rate": 1.0,
-    "age": 1.0, "link": 1.0, "slot_offset": 20.0, "radius": 20.0, "present": 1.0,
-    "vehicle_id": 1.0, "plan_heading": 1.0, "plan_speed": 1.0, "plan_turn_rate": 0.02,
-    "plan_accel": 0.1, "plan_valid": 1.0,
-}
-
-
-def observation_scales(layout: ObservationLayout, **overrides: float) -> np.ndarray:
-    """Per-entry divisors (float32, shape ``(layout.size,)``) that bring observations to O(1).
-
-    ``obs / observation_scales(layout)`` has entries of order one in normal operation. The
-    published bounds (``ObservationLayout.bounds``) are clipping limits (500 m for positions),
-    far larger than the values a vehicle sees while it holds a formation, so each field is
-    divided by its *typical* magnitude instead: :data:`TYPICAL_SCALES` (m, m/s, m/s^2, rad/s, s
-    or 1), keyed by the field names of the layout; the yaw rate ``r`` of ``body_velocity``
-    uses ``yaw_rate``. ``overrides`` replace entries of :data:`TYPICAL_SCALES` by name (a
-    positive finite number each); an unknown name raises ``ValueError``.
-    """
-    per = dict(TYPICAL_SCALES)
-    for name, value in overrides.items():
-        if name not in per:
-            raise ValueError(f"observation_scales: unknown field {name!r}; known fields are "
-                             f"{sorted(per)}")
-        if not isinstance(value, (int, float, np.floating, np.integer)) or isinstance(value, bool) \
-                or not np.isfinite(value) or value <= 0:
-            raise ValueError(f"observation_scales: {name}={value!r}: expected a positive finite number")
-        per[name] = float(value)
-    out = np.empty(layout.size, np.float32)
-
-    def fill(fields, base):
-        for name, sl in _slices(fields, base).items():
-            out[sl] = per[name]
-    fill(OWN_FIELDS, 0)
-    out[layout.own["body_velocity"].start + 2] = per["yaw_rate"]
-    for k in range(layout.num_neighbours):
-        fill(layout.neighbour_fields, layout.neighbour_start + k * layout.neighbour_size)
-    for k in range(layout.num_obstacles):
-        fill(OBSTACLE_FIELDS, layout.obstacle_start + k * layout.obstacle_size)
-    return out

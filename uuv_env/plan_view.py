@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .observation_fields import PLAN, names_and_widths
+
 __all__ = ["NEIGHBOUR_PLAN_FIELDS", "freshest_leader_steps", "own_plan", "neighbour_plan",
            "design_offsets"]
 
@@ -31,8 +33,7 @@ __all__ = ["NEIGHBOUR_PLAN_FIELDS", "freshest_leader_steps", "own_plan", "neighb
 #: heading (cos, sin; relative to the receiver's heading in the body frame), speed (m/s), turn
 #: rate (rad/s), tangential acceleration (m/s^2) at the message's send time, and 1 when the
 #: sender is a leader that broadcasts them (0: the other fields are 0).
-NEIGHBOUR_PLAN_FIELDS = (("plan_heading", 2), ("plan_speed", 1), ("plan_turn_rate", 1),
-                         ("plan_accel", 1), ("plan_valid", 1))
+NEIGHBOUR_PLAN_FIELDS = names_and_widths(PLAN)
 
 
 def freshest_leader_steps(held: np.ndarray, leaders: np.ndarray, access: np.ndarray,
