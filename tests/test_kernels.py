@@ -4,7 +4,8 @@ Every registered scenario and a sweep of options run on both backends from the s
 actions; observations, rewards and reward terms, the physical state, the held send steps and the
 episode ends must agree bit for bit (the kernels perform the numpy path's floating-point
 operations in the same order, with numpy's complex-multiply rounding). The tests that need numba
-skip without it; CI installs the ``fast`` extra so that they run (docs/design.md, "Backends").
+skip without it; numba is a dependency, so they run wherever it imports (docs/design.md,
+"Backends").
 """
 
 from __future__ import annotations
@@ -197,7 +198,7 @@ def test_pettingzoo_env_runs_on_numba():
 
     env = make_env("keep-v0", backend="numba")
     obs, _ = env.reset(seed=0)
-    ref = make_env("keep-v0")
+    ref = make_env("keep-v0", backend="numpy")
     want, _ = ref.reset(seed=0)
     acts = {a: np.full(2, 0.3, np.float32) for a in env.possible_agents}
     for _ in range(5):
@@ -206,18 +207,62 @@ def test_pettingzoo_env_runs_on_numba():
     assert all(np.array_equal(obs[a], want[a]) for a in env.possible_agents)
 
 
-def test_default_backend_is_numpy_and_bad_values_are_named():
-    assert make_config("keep-v0").backend == "numpy"
-    assert set(Core(make_config("keep-v0")).stage_backends.values()) == {"numpy"}
+def test_default_backend_is_auto_and_bad_values_are_named():
+    """Catches the default falling back to the slow path where numba imports, or a bad value
+    accepted."""
+    assert make_config("keep-v0").backend == "auto"
+    want = "numba" if kernels.available() else "numpy"
+    assert Core(make_config("keep-v0")).stage_backends == kernels.plan(make_config("keep-v0", backend=want))
+    assert set(Core(make_config("keep-v0", backend="numpy")).stage_backends.values()) == {"numpy"}
     with pytest.raises(ValueError, match="backend"):
         make_config("keep-v0", backend="fortran")
 
 
 def test_numba_without_numba_raises_a_clear_error(monkeypatch):
     monkeypatch.setattr(kernels, "available", lambda: False)
-    with pytest.raises(ImportError, match=r"uuv-env\[fast\]"):
+    with pytest.raises(ImportError, match="numba does not import"):
         Core(make_config("keep-v0", backend="numba"))
     assert Core(make_config("keep-v0", backend="auto")).backend == "numpy"
+    assert Core(make_config("keep-v0")).backend == "numpy"
+
+
+def test_the_cache_directory_is_a_user_directory_the_variables_move(monkeypatch, tmp_path):
+    """Catches the machine code cached next to the installed package (read-only site-packages)
+    or the documented variables not moving it."""
+    for var in ("UUV_ENV_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert kernels.cache_dir() == str(tmp_path / ".cache" / "uuv-env" / "numba")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert kernels.cache_dir() == str(tmp_path / "xdg" / "uuv-env" / "numba")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "nb"))
+    assert kernels.cache_dir() == str(tmp_path / "nb")
+    monkeypatch.setenv("UUV_ENV_CACHE_DIR", str(tmp_path / "uuv"))
+    assert kernels.cache_dir() == str(tmp_path / "uuv")
+
+
+@needs_numba
+def test_the_first_compile_says_so_once_and_a_second_process_loads_the_cache(tmp_path):
+    """Catches a silent minute-long first compile, a notice on every kernel, or a cache that a
+    second process does not find (two small kernels compiled through uuv_env/kernels/_jit.py)."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "tiny_kernels.py").write_text(
+        "from uuv_env.kernels._jit import jit\n"
+        "@jit\ndef one(x):\n    return x + 1.0\n"
+        "@jit\ndef two(x):\n    return x * 2.0\n"
+        "print(one(1.0) + two(2.0), one.stats.cache_hits[one.signatures[0]] if one.signatures else -1)\n")
+    env = {**os.environ, "UUV_ENV_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", "import tiny_kernels"], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, check=True) for _ in range(2)]
+    first, second = runs
+    notice = [line for line in first.stderr.splitlines() if line.startswith("uuv-env: compiling")]
+    assert len(notice) == 1 and "once" in notice[0] and str(tmp_path / "cache") in notice[0], first.stderr
+    assert first.stdout.split() == ["6.0", "0"] and second.stdout.split() == ["6.0", "1"]
+    assert "compiling" not in second.stderr, second.stderr
+    assert any((tmp_path / "cache").rglob("*.nbi"))
 
 
 def test_build_stages_follows_the_plan():

@@ -220,7 +220,9 @@ class EnvConfig:
     render_size: int = 640
     trail_length: int = 200
     # --- implementation -----------------------------------------------------------------------
-    backend: str = "numpy"  # "numpy" | "numba" (uuv_env/kernels, extra "fast") | "auto"
+    # "auto": numba where it imports, else numpy; "numpy" | "numba" (uuv_env/kernels). The results
+    # are bit-identical; only the speed differs.
+    backend: str = "auto"
     seed_offset: int = field(default=0, repr=False)
 
     def __post_init__(self) -> None:

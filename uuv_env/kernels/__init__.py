@@ -1,9 +1,10 @@
 """Optional numba kernels of the batched core's hot stages (``EnvConfig.backend``).
 
-The numpy stages of :mod:`uuv_env.core` are the reference implementation and the default. With
-``backend="numba"`` (or ``"auto"`` when numba is installed: ``pip install uuv-env[fast]``) the
-core builds these stage objects instead, each a subclass of its numpy stage with one method
-replaced by a fused loop that performs the same floating-point operations in the same order:
+The numpy stages of :mod:`uuv_env.core` are the reference implementation. With
+``backend="numba"``, or ``"auto"`` (the default) when numba imports (it is a dependency of
+uuv-env), the core builds these stage objects instead, each a subclass of its numpy stage with
+one method replaced by a fused loop that performs the same floating-point operations in the
+same order:
 
 - ``dynamics``: :class:`uuv_env.kernels.dynamics.KernelPlant` (both action modes, every
   current model; the finned vehicle's RK4 is :class:`uuv_env.kernels.finned.FinnedKernel`,
@@ -23,17 +24,20 @@ replaced by a fused loop that performs the same floating-point operations in the
 A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
 stage runs where, :func:`build_stages` builds the stage objects accordingly (the core names no
 stage class) and ``Core.stage_backends`` records the plan. Results are bit-identical to the
-numpy path (``tests/test_kernels.py``). numba is imported only when a kernel is built.
+numpy path (``tests/test_kernels.py``). numba is imported only when a kernel is built; the machine
+code is cached in :func:`cache_dir`.
 """
 
 from __future__ import annotations
 
 import importlib.util
+import os
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 from typing import Any
 
-__all__ = ["BACKENDS", "available", "resolve_backend", "plan", "Stages", "build_stages"]
+__all__ = ["BACKENDS", "available", "resolve_backend", "plan", "Stages", "build_stages", "cache_dir"]
 
 #: Values of ``EnvConfig.backend``.
 BACKENDS = ("numpy", "numba", "auto")
@@ -41,21 +45,42 @@ BACKENDS = ("numpy", "numba", "auto")
 KERNEL_STAGES = ("dynamics", "kinematics", "communicate", "score", "observe")
 
 
+@cache
+def _numba_imports() -> bool:
+    if importlib.util.find_spec("numba") is None:
+        return False
+    try:
+        import numba  # noqa: F401
+    except Exception:  # installed but broken (say, an llvmlite that does not match)
+        return False
+    return True
+
+
 def available() -> bool:
     """Whether numba can be imported."""
-    return importlib.util.find_spec("numba") is not None
+    return _numba_imports()
+
+
+def cache_dir() -> str:
+    """Where the kernels' machine code is cached: ``$UUV_ENV_CACHE_DIR``, else
+    ``$NUMBA_CACHE_DIR``, else ``$XDG_CACHE_HOME/uuv-env/numba`` (``~/.cache/uuv-env/numba``)."""
+    for var in ("UUV_ENV_CACHE_DIR", "NUMBA_CACHE_DIR"):
+        if os.environ.get(var):
+            return os.environ[var]
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return os.path.join(base, "uuv-env", "numba")
 
 
 def resolve_backend(name: str) -> str:
-    """``"numpy"`` or ``"numba"`` for an ``EnvConfig.backend`` value; ``"numba"`` without numba
-    raises ``ImportError`` naming the extra that installs it."""
+    """``"numpy"`` or ``"numba"`` for an ``EnvConfig.backend`` value: ``"auto"`` is numba when
+    it imports, else numpy; ``"numba"`` without numba raises ``ImportError`` saying so."""
     if name not in BACKENDS:
         raise ValueError(f"backend={name!r}: expected one of {BACKENDS}")
     if name == "auto":
         return "numba" if available() else "numpy"
     if name == "numba" and not available():
-        raise ImportError("backend='numba': numba is not installed (pip install 'uuv-env[fast]', "
-                          "or use backend='numpy' or 'auto')")
+        raise ImportError("backend='numba': numba does not import (it is a dependency of uuv-env: "
+                          "pip install 'numba>=0.60'), or use backend='numpy' or 'auto'")
     return name
 
 

@@ -3,8 +3,11 @@ multiply-add.
 
 Every kernel is compiled without ``fastmath`` (IEEE semantics, no reassociation, no contraction
 of a multiply and an add into one instruction) and without ``parallel`` (one thread, like the
-numpy path), and cached on disk. The only fused multiply-add is the explicit :func:`fma`, used
-where numpy's own complex multiply fuses (:mod:`uuv_env.kernels.probe`).
+numpy path), and cached on disk in :func:`uuv_env.kernels.cache_dir` (a user cache directory,
+so that an install into a read-only ``site-packages`` caches too; numba's own places are the
+fallback when it is not writable). The first compile in a process prints one line to stderr.
+The only fused multiply-add is the explicit :func:`fma`, used where numpy's own complex multiply
+fuses (:mod:`uuv_env.kernels.probe`).
 
 The cache. numba compiles a global that a kernel reads (an offset such as
 ``uuv_env.observations``' own-block layout, a constant of ``uuv_env.channel``) into the machine
@@ -18,13 +21,17 @@ helper compiles afresh instead of loading stale machine code.
 from __future__ import annotations
 
 import hashlib
+import os
+import sys
 import types
 
 import numba
 import numpy as np
-from numba.core.caching import FunctionCache
+from numba.core import caching
 from numba.core.dispatcher import Dispatcher
 from numba.extending import intrinsic
+
+from . import cache_dir
 
 __all__ = ["jit", "inline", "fma", "KernelCache", "fingerprint"]
 
@@ -76,15 +83,45 @@ def fingerprint(func) -> str:
     return digest.hexdigest()
 
 
-class KernelCache(FunctionCache):
-    """numba's on-disk function cache whose index key also holds :func:`fingerprint`."""
+# numba >= 0.68 names the locators without the leading underscore
+_UserWideLocator = getattr(caching, "UserWideCacheLocator", None) or caching._UserWideCacheLocator
 
+
+class _KernelCacheLocator(_UserWideLocator):
+    """numba's user-wide locator, rooted in :func:`uuv_env.kernels.cache_dir`."""
+
+    def __init__(self, py_func, py_file):
+        super().__init__(py_func, py_file)
+        self._cache_path = os.path.join(cache_dir(), self.get_suitable_cache_subpath(py_file))
+
+
+class _KernelCacheImpl(caching.CompileResultCacheImpl):
+    _locator_classes = [_KernelCacheLocator, *caching.CompileResultCacheImpl._locator_classes]
+
+
+_announced = False
+
+
+class KernelCache(caching.FunctionCache):
+    """numba's on-disk function cache in :func:`uuv_env.kernels.cache_dir`, whose index key
+    also holds :func:`fingerprint`, and which says on stderr, once per process, that it compiles."""
+
+    _impl_class = _KernelCacheImpl
     _fingerprint: str | None = None
 
     def _index_key(self, sig, codegen):
         if self._fingerprint is None:  # on first use: every helper of the module exists by then
             self._fingerprint = fingerprint(self._py_func)
         return super()._index_key(sig, codegen) + (self._fingerprint,)
+
+    def load_overload(self, sig, target_context):
+        found = super().load_overload(sig, target_context)
+        global _announced
+        if found is None and not _announced:  # numba compiles next
+            _announced = True
+            print(f"uuv-env: compiling the numba kernels for this machine; this happens once (about "
+                  f"a minute), later runs load them from {self.cache_path}", file=sys.stderr, flush=True)
+        return found
 
 
 def _compile(func, **options):
