@@ -105,3 +105,17 @@ def test_public_api_resolves_lazily():
     code = ("import sys, baselines; assert 'torch' not in sys.modules; "
             "[getattr(baselines, n) for n in baselines.__all__]")
     subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)
+
+
+def test_make_env_reset_does_not_load_scipy_until_a_planner_needs_it():
+    """Catches a module-level scipy import on the path of ``import uuv_env; make_env().reset()``
+    (about 0.4 s of scipy.special and scipy.optimize); numba's own start-up loads scipy.linalg
+    for its linear-algebra support, so on the default backend only our modules are checked."""
+    ours = ("scipy.optimize", "scipy.special", "scipy.spatial")
+    code = ("import sys, uuv_env; assert not [m for m in sys.modules if m.startswith('scipy')]; "
+            "uuv_env.make_env(backend='numpy').reset(seed=0); "
+            "assert not [m for m in sys.modules if m.startswith('scipy')]; "
+            "uuv_env.make_env().reset(seed=0); "
+            f"bad = [m for m in sys.modules if m.startswith({ours!r})]; assert not bad, bad; "
+            "uuv_env.make_env('reform-v2').reset(seed=0); assert 'scipy.optimize' in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True, cwd=ROOT)

@@ -48,7 +48,6 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.special import erfc
 
 __all__ = [
     "ModemParams",
@@ -221,6 +220,8 @@ def bit_error_rate(ebn0, modulation: str = "fsk", fading: str = "awgn"):
             return 1.0 / (2.0 + g)
     elif modulation == "psk":
         if fading == "awgn":
+            from scipy.special import erfc  # here: importing scipy.special takes ~0.4 s
+
             return 0.5 * erfc(np.sqrt(g))
         if fading == "rayleigh":
             return 0.5 * (1.0 - np.sqrt(g / (1.0 + g)))

@@ -58,7 +58,6 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 
 from uuv_env.pose import pose_from_moments, start_centroid, wrap_angle
 from uuv_env.registry import Registry
@@ -97,6 +96,8 @@ def _cost_z(pz: np.ndarray, qz: np.ndarray, squared: bool) -> np.ndarray:
 
 def lsa_assigner(cost: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
     """Exact linear assignment (Jonker-Volgenant, scipy); ``rng`` is unused."""
+    from scipy.optimize import linear_sum_assignment  # here: scipy loads only when a plan needs it
+
     return linear_sum_assignment(cost)[1]
 
 

@@ -72,7 +72,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial.distance import pdist
 
 from .pose import place, pose_from_moments, wrap_angle
 
@@ -84,6 +83,7 @@ __all__ = [
     "formation_error",
     "make_shape",
     "min_slot_spacing",
+    "pairwise_distances",
 ]
 
 SHAPE_NAMES: tuple[str, ...] = (
@@ -219,6 +219,14 @@ def make_shape(name: str, n: int, spacing: float = 10.0) -> np.ndarray:
     return pts - pts.mean(axis=0)
 
 
+def pairwise_distances(S: np.ndarray) -> np.ndarray:
+    """Distances between every two distinct slots of ``S`` (n, 2), pairs (i, j) with i < j in
+    row-major order (the order and arithmetic of ``scipy.spatial.distance.pdist``)."""
+    i, j = np.triu_indices(S.shape[0], 1)
+    d = S[i] - S[j]
+    return np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1])
+
+
 def min_slot_spacing(S: np.ndarray) -> float:
     """Smallest distance (m) between two distinct slots of ``S`` (inf if < 2 slots)."""
     S = np.asarray(S, dtype=float)
@@ -226,7 +234,7 @@ def min_slot_spacing(S: np.ndarray) -> float:
         raise ValueError(f"slots shape={S.shape} is invalid; expected (n, 2)")
     if S.shape[0] < 2:
         return math.inf
-    return float(pdist(S).min())
+    return float(pairwise_distances(S).min())
 
 
 def custom_shape(points) -> np.ndarray:
@@ -243,7 +251,7 @@ def custom_shape(points) -> np.ndarray:
         raise ValueError(f"custom shape has shape {S.shape}; expected (n, 2) with n >= 2")
     if not np.all(np.isfinite(S)):
         raise ValueError("custom shape points contain NaN or inf; expected finite metres")
-    d = pdist(S)
+    d = pairwise_distances(S)
     if d.max() <= 0.0 or d.min() <= _REL_OVERLAP * d.max():
         raise ValueError(
             f"custom shape slots overlap: min spacing={d.min():.3g} m; expected > "
