@@ -339,3 +339,26 @@ def test_the_observation_kernel_takes_its_offsets_from_the_layout():
     assert (off.slot_offset, off.vehicle_id, off.present) == tuple(
         lay.neighbour[f].start for f in ("slot_offset", "vehicle_id", "present"))
     assert kernel_offsets(ObservationLayout(9, 0)).slot_offset == -1
+
+
+@needs_numba
+@pytest.mark.parametrize("copy", ["pickle", "deepcopy"])
+def test_a_copied_numba_env_stays_bit_identical(copy):
+    """Catches a kernel stage whose arrays stop sharing memory when the environment is copied
+    (SuperSuit pickles every environment it vectorises): the channel's ring and its numpy view
+    came apart, and the kernels wrote one while the numpy methods read the other."""
+    import copy as copying
+    import pickle
+
+    from uuv_env import make_env
+
+    kw = dict(delay="uniform", delay_time=0.5, packet_loss=0.2, max_cycles=20)
+    envs = [make_env("keep-v0", backend=b, **kw) for b in ("numpy", "numba")]
+    envs[1] = pickle.loads(pickle.dumps(envs[1])) if copy == "pickle" else copying.deepcopy(envs[1])
+    assert envs[1].core.stage_backends["communicate"] == "numba"
+    obs = [e.reset(seed=3)[0] for e in envs]
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        assert all(np.array_equal(obs[0][a], obs[1][a]) for a in envs[0].agents)
+        acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in envs[0].agents}
+        obs = [e.step(acts)[0] for e in envs]

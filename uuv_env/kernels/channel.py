@@ -132,15 +132,23 @@ class KernelChannel(AcousticChannel):
         self._draw = model == "uniform" or (model == "acoustic" and cfg.delay_jitter > 0) \
             or cfg.packet_loss > 0
         self.link = np.ascontiguousarray(self.link, dtype=np.float64)
-        # The ring laid out environment-major in memory, (B, H, N, M), so that one environment's
-        # messages are close together for the kernels; ``history`` stays the (H, B, N, M) view
-        # that the numpy methods index.
-        self.history_by_env = np.zeros((num_envs, self.ring) + self.history.shape[2:], self.history.dtype)
-        self.history = self.history_by_env.transpose(1, 0, 2, 3)
         if sorted(MESSAGE_FIELDS) != sorted(PACKED_FIELDS):
             raise AssertionError(f"message fields {MESSAGE_FIELDS}: the broadcast kernel writes "
                                  f"{PACKED_FIELDS}")
         self._no_drift = np.zeros((num_envs, self.n, 2))
+
+    # The ring is laid out environment-major in memory, ``history_by_env`` (B, H, N, M), so that
+    # one environment's messages are close together for the kernels; ``history`` is the
+    # (H, B, N, M) view of it that the numpy methods index. A property, not a second attribute:
+    # a copy of the channel (pickle, deepcopy: SuperSuit copies every environment so) would
+    # otherwise hold two arrays, the kernels writing one and the numpy methods reading the other.
+    @property
+    def history(self) -> np.ndarray:
+        return self.history_by_env.transpose(1, 0, 2, 3)
+
+    @history.setter
+    def history(self, value: np.ndarray) -> None:
+        self.history_by_env = np.ascontiguousarray(np.asarray(value).transpose(1, 0, 2, 3))
 
     def deliver(self, step: np.ndarray, key: np.ndarray, episode: np.ndarray,
                 dist: np.ndarray) -> None:
