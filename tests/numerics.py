@@ -175,6 +175,16 @@ UNRECORDED_CALLS = {
 }
 
 
+def _load_numba_ufuncs() -> None:
+    """Have numba build its table of numpy ufuncs now, from the real ``np.<name>``: it reads them
+    when its CPU target first loads, which with the default backend is inside a traced rollout,
+    where they are wrappers without a ufunc's attributes."""
+    try:
+        import numba.np.npyimpl  # noqa: F401  (registers the ufuncs on import)
+    except ImportError:  # no numba: the numpy backend, nothing to load
+        pass
+
+
 class Trace:
     """Records which of :data:`NUMPY_FUNCTIONS` are called through ``np.<name>`` inside the
     ``with`` block (each is wrapped and restored on exit; results are unchanged), except the
@@ -185,6 +195,7 @@ class Trace:
         self._saved: dict[str, Callable] = {}
 
     def __enter__(self) -> Trace:
+        _load_numba_ufuncs()
         for name in NUMPY_FUNCTIONS:
             f = self._saved[name] = getattr(np, name)
             setattr(np, name, self._wrap(name, f))
