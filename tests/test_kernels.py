@@ -22,7 +22,7 @@ from uuv_env.metrics import Metrics
 from uuv_env.scenarios import list_scenarios
 
 needs_numba = pytest.mark.skipif(not kernels.available(),
-                                 reason="numba is not installed (pip install 'uuv-env[fast]')")
+                                 reason="numba does not import (a dependency: pip install 'numba>=0.60')")
 
 #: options of the sweep, each run on keep-v0 with both backends
 OPTIONS = [

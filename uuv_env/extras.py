@@ -1,6 +1,6 @@
 """Optional dependencies: a clear error when the ``rl`` extra is missing.
 
-The environment itself needs numpy, scipy, gymnasium, pettingzoo and matplotlib. Training,
+The environment itself needs numpy, scipy, gymnasium, pettingzoo, matplotlib and numba. Training,
 evaluation of learned models and the SB3 vector env need the ``rl`` extra (torch,
 Stable-Baselines3, SuperSuit). :func:`require_rl` turns a bare ``ModuleNotFoundError`` deep in
 an import chain into one message that says what to install.
