@@ -4,7 +4,8 @@ Every registered scenario and a sweep of options run on both backends from the s
 actions; observations, rewards and reward terms, the physical state, the held send steps and the
 episode ends must agree bit for bit (the kernels perform the numpy path's floating-point
 operations in the same order, with numpy's complex-multiply rounding). The tests that need numba
-skip without it; CI installs the ``fast`` extra so that they run (docs/design.md, "Backends").
+skip without it; numba is a dependency, so they run wherever it imports (docs/design.md,
+"Backends").
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from uuv_env.metrics import Metrics
 from uuv_env.scenarios import list_scenarios
 
 needs_numba = pytest.mark.skipif(not kernels.available(),
-                                 reason="numba is not installed (pip install 'uuv-env[fast]')")
+                                 reason="numba does not import (a dependency: pip install 'numba>=0.60')")
 
 #: options of the sweep, each run on keep-v0 with both backends
 OPTIONS = [
@@ -219,7 +220,7 @@ def test_pettingzoo_env_runs_on_numba():
 
     env = make_env("keep-v0", backend="numba")
     obs, _ = env.reset(seed=0)
-    ref = make_env("keep-v0")
+    ref = make_env("keep-v0", backend="numpy")
     want, _ = ref.reset(seed=0)
     acts = {a: np.full(2, 0.3, np.float32) for a in env.possible_agents}
     for _ in range(5):
@@ -228,15 +229,136 @@ def test_pettingzoo_env_runs_on_numba():
     assert all(np.array_equal(obs[a], want[a]) for a in env.possible_agents)
 
 
-def test_default_backend_is_numpy_and_bad_values_are_named():
-    assert make_config("keep-v0").backend == "numpy"
-    assert set(Core(make_config("keep-v0")).stage_backends.values()) == {"numpy"}
+def test_default_backend_is_auto_and_bad_values_are_named():
+    """Catches the default falling back to the slow path where numba imports, or a bad value
+    accepted."""
+    assert make_config("keep-v0").backend == "auto"
+    want = "numba" if kernels.available() else "numpy"
+    assert Core(make_config("keep-v0")).stage_backends == kernels.plan(make_config("keep-v0", backend=want))
+    assert set(Core(make_config("keep-v0", backend="numpy")).stage_backends.values()) == {"numpy"}
     with pytest.raises(ValueError, match="backend"):
         make_config("keep-v0", backend="fortran")
 
 
 def test_numba_without_numba_raises_a_clear_error(monkeypatch):
     monkeypatch.setattr(kernels, "available", lambda: False)
-    with pytest.raises(ImportError, match=r"uuv-env\[fast\]"):
+    with pytest.raises(ImportError, match="numba does not import"):
         Core(make_config("keep-v0", backend="numba"))
     assert Core(make_config("keep-v0", backend="auto")).backend == "numpy"
+    assert Core(make_config("keep-v0")).backend == "numpy"
+
+
+def test_the_cache_directory_is_a_user_directory_the_variables_move(monkeypatch, tmp_path):
+    """Catches the machine code cached next to the installed package (read-only site-packages)
+    or the documented variables not moving it."""
+    for var in ("UUV_ENV_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("HOME", str(tmp_path))
+    assert kernels.cache_dir() == str(tmp_path / ".cache" / "uuv-env" / "numba")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert kernels.cache_dir() == str(tmp_path / "xdg" / "uuv-env" / "numba")
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "nb"))
+    assert kernels.cache_dir() == str(tmp_path / "nb")
+    monkeypatch.setenv("UUV_ENV_CACHE_DIR", str(tmp_path / "uuv"))
+    assert kernels.cache_dir() == str(tmp_path / "uuv")
+
+
+@needs_numba
+def test_the_first_compile_says_so_once_and_a_second_process_loads_the_cache(tmp_path):
+    """Catches a silent minute-long first compile, a notice on every kernel, or a cache that a
+    second process does not find (two small kernels compiled through uuv_env/kernels/_jit.py)."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "tiny_kernels.py").write_text(
+        "from uuv_env.kernels._jit import jit\n"
+        "@jit\ndef one(x):\n    return x + 1.0\n"
+        "@jit\ndef two(x):\n    return x * 2.0\n"
+        "print(one(1.0) + two(2.0), one.stats.cache_hits[one.signatures[0]] if one.signatures else -1)\n")
+    env = {**os.environ, "UUV_ENV_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", "import tiny_kernels"], env=env, cwd=tmp_path,
+                           capture_output=True, text=True, check=True) for _ in range(2)]
+    first, second = runs
+    notice = [line for line in first.stderr.splitlines() if line.startswith("uuv-env: compiling")]
+    assert len(notice) == 1 and "once" in notice[0] and str(tmp_path / "cache") in notice[0], first.stderr
+    assert first.stdout.split() == ["6.0", "0"] and second.stdout.split() == ["6.0", "1"]
+    assert "compiling" not in second.stderr, second.stderr
+    assert any((tmp_path / "cache").rglob("*.nbi"))
+
+
+def test_build_stages_follows_the_plan():
+    """Catches a stage built on another backend than ``kernels.plan`` says (the core takes its
+    stage objects from ``kernels.build_stages`` and names no stage class itself)."""
+    from uuv_env.channel import AcousticChannel
+    from uuv_env.observations import ObservationBuilder
+    from uuv_env.plant import Plant
+
+    for backend in ("numpy", "numba") if kernels.available() else ("numpy",):
+        cfg = make_config("obstacle-v0", backend=backend, modem="micromodem_fsk")
+        stages = kernels.build_stages(cfg, 2, np.zeros((0, 3)))
+        assert stages.backends == kernels.plan(cfg)
+        for stage, obj, base in (("dynamics", stages.plant, Plant),
+                                 ("communicate", stages.channel, AcousticChannel),
+                                 ("observe", stages.observations, ObservationBuilder)):
+            assert isinstance(obj, base)
+            assert (type(obj) is base) == (stages.backends[stage] == "numpy"), (backend, stage)
+        core = Core(cfg, num_envs=2)
+        assert core.stage_backends == stages.backends and type(core.channel) is type(stages.channel)
+
+
+@needs_numba
+def test_the_cache_key_follows_the_constants_and_helpers_a_kernel_reads(monkeypatch):
+    """Catches stale machine code loaded from the cache after an offset of the numpy modules or
+    a jitted helper in another file changed (numba's own key covers only the kernel's file)."""
+    from uuv_env.kernels import _complex, observe
+    from uuv_env.kernels._jit import fingerprint
+
+    base = fingerprint(observe._build.py_func)
+    assert fingerprint(observe._build.py_func) == base
+    monkeypatch.setattr(observe, "_AGE", observe._AGE + 1)  # read by _build itself
+    assert fingerprint(observe._build.py_func) != base
+    monkeypatch.undo()
+    monkeypatch.setattr(observe, "_HEADING", observe._HEADING + 2)  # read by the inlined _own
+    assert fingerprint(observe._build.py_func) != base
+    monkeypatch.undo()
+    monkeypatch.setattr(_complex.cmul, "py_func", lambda ar, ai, br, bi, fused: (ar, ai))  # a helper
+    assert fingerprint(observe._build.py_func) != base
+
+
+@needs_numba
+def test_the_observation_kernel_takes_its_offsets_from_the_layout():
+    """Catches offsets the kernel would write that are not the layout's (every optional field)."""
+    from uuv_env.kernels.observe import kernel_offsets
+    from uuv_env.observations import ObservationLayout
+
+    lay = ObservationLayout(9, 3, slot_offset=True, max_neighbours=4)
+    off = kernel_offsets(lay)
+    assert (off.nb_start, off.nb_size, off.ob_start) == (lay.neighbour_start, lay.neighbour_size,
+                                                         lay.obstacle_start)
+    assert (off.slot_offset, off.vehicle_id, off.present) == tuple(
+        lay.neighbour[f].start for f in ("slot_offset", "vehicle_id", "present"))
+    assert kernel_offsets(ObservationLayout(9, 0)).slot_offset == -1
+
+
+@needs_numba
+@pytest.mark.parametrize("copy", ["pickle", "deepcopy"])
+def test_a_copied_numba_env_stays_bit_identical(copy):
+    """Catches a kernel stage whose arrays stop sharing memory when the environment is copied
+    (SuperSuit pickles every environment it vectorises): the channel's ring and its numpy view
+    came apart, and the kernels wrote one while the numpy methods read the other."""
+    import copy as copying
+    import pickle
+
+    from uuv_env import make_env
+
+    kw = dict(delay="uniform", delay_time=0.5, packet_loss=0.2, max_cycles=20)
+    envs = [make_env("keep-v0", backend=b, **kw) for b in ("numpy", "numba")]
+    envs[1] = pickle.loads(pickle.dumps(envs[1])) if copy == "pickle" else copying.deepcopy(envs[1])
+    assert envs[1].core.stage_backends["communicate"] == "numba"
+    obs = [e.reset(seed=3)[0] for e in envs]
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        assert all(np.array_equal(obs[0][a], obs[1][a]) for a in envs[0].agents)
+        acts = {a: rng.uniform(-1, 1, 2).astype(np.float32) for a in envs[0].agents}
+        obs = [e.step(acts)[0] for e in envs]
