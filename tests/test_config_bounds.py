@@ -187,6 +187,9 @@ def test_batch_estimate_bounds_the_measured_peak():
 
     for name in ("keep-v0", "keep-large-v1", "obstacle-real-v1", "keep-v2", "obstacle-real-v2", "obstacle-v2"):
         cfg = make_config(name)
+        warm = Core(cfg, 1)  # the kernels' first compile (backend "auto") is not batch memory
+        warm.reset(0)
+        warm.step(np.zeros((1, cfg.num_vehicles, 2)))
         tracemalloc.start()
         core = Core(cfg, 8)
         core.reset(0)
