@@ -33,12 +33,8 @@ and seed only, not on action mode, delay or loss). Seeds start at ``--first-seed
 never a reset seed of ``baselines.learning.train`` (seed S + b). The cell's episode length, comm and
 planner settings override those saved with an SB3 model.
 
-**Comm settings** (``--delays`` x ``--loss``): ``none``; ``default`` (the scenario's: uniform
-delay up to 0.3 s); ``<x>margin``: the constant delay whose *effective* value (rounded up to
-control periods plus half a period of hold, ``baselines.scripted.consensus.effective_delay``) is nearest
-to x times the consensus delay margin tau* (``ConsensusPolicy.tuned(config).margin``: the tuned
-gains on the scenario's adjacency and pinning); a number: constant delay (s). The env rounds
-delays up to control periods.
+**Comm settings** (``--delays`` x ``--loss``): :mod:`baselines.evaluation.comm_grid` (``none``,
+``default``, seconds, ``<x>margin``; every label in seconds).
 
 **Metrics** per episode: ``METRICS``, defined in :mod:`baselines.evaluation.plots` (formation error,
 reform path length and time, collisions, separation, control effort, planned cost); table:
@@ -81,7 +77,7 @@ from uuv_env.extras import require_rl
 from uuv_env.planning import make_planner
 from uuv_env.scenarios import get_scenario
 
-from baselines.scripted.consensus import constant_delay_for
+from baselines.evaluation.comm_grid import CommSetting, comm_settings, consensus_margin
 from baselines.evaluation.plots import (METRICS, error_row, has_reform_event, planner_report, terminal_report,
                                        table_rows, write_outputs)
 from baselines.scripted.base import BatchPolicy, RandomPolicy, run_batched
@@ -104,16 +100,6 @@ FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
 REPO = Path(__file__).resolve().parents[2]
 ALL_PLANNERS = ("exact", "iaco", "iaco-2opt", "aco", "pso", "greedy", "fixed")
-
-
-@dataclass(frozen=True)
-class CommSetting:
-    """A communication setting: its label, config overrides and nominal values."""
-
-    name: str
-    overrides: tuple[tuple[str, Any], ...]
-    max_delay_s: float  # largest configured delay (s), before rounding to control periods
-    loss: float
 
 
 @dataclass(frozen=True)
@@ -235,47 +221,6 @@ def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
         if spec.kind == "sb3" and spec.scenario is not None and spec.scenario not in scenarios:
             notes.append(f"{spec.label} was trained on {spec.scenario}, not in the grid: skipped")
     return out, notes
-
-
-# ------------------------------------------------------------------ communication settings
-def consensus_margin(config: EnvConfig) -> float:
-    """Delay margin tau* (s) of the tuned consensus gains on ``config``'s graph and pinning (the
-    gains ``ConsensusPolicy.tuned`` picks for the config's information structure)."""
-    from baselines.scripted.consensus import ConsensusPolicy
-
-    return ConsensusPolicy.tuned(config, warn=False).margin
-
-
-def comm_settings(scenario: str, delays: Sequence[str], losses: Sequence[float],
-                  overrides: dict[str, Any] | None = None) -> list[CommSetting]:
-    """The delay x loss grid of ``scenario`` (see the module docstring for the delay names)."""
-    base = make_config(scenario, **(overrides or {}))
-    out = []
-    for d in delays:
-        d = str(d)
-        if d in ("none", "0", "0.0"):
-            ov: dict[str, Any] = dict(delay="none")
-        elif d == "default":
-            dflt = make_config(scenario)
-            ov = dict(delay=dflt.delay, delay_time=dflt.delay_time, delay_jitter=dflt.delay_jitter)
-        elif d.endswith("margin"):
-            target = float(d[:-6] or 1.0) * consensus_margin(base)  # an *effective* delay
-            ov = dict(delay="constant", delay_time=constant_delay_for(target, base.control_period))
-        else:
-            ov = dict(delay="constant", delay_time=float(d.rstrip("s")))
-        for loss in losses:
-            cfg = base.with_overrides(**ov, packet_loss=float(loss))
-            name = d if d not in ("0", "0.0") else "none"
-            if d.endswith("margin"):  # say what it is in seconds: the effective delay
-                from baselines.scripted.consensus import effective_delay
-
-                name = f"{d}={effective_delay(cfg):.3f}s"
-            elif name not in ("none", "default"):
-                name = f"{float(d.rstrip('s')):g}s"
-            name += f"+loss{float(loss):g}" if len(losses) > 1 or loss else ""
-            out.append(CommSetting(name, tuple(sorted({**ov, "packet_loss": float(loss)}.items())),
-                                   cfg.max_delay, float(loss)))
-    return out
 
 
 # ------------------------------------------------------------------ running
