@@ -5,10 +5,10 @@ from :func:`recipe_for` ``(S, A)`` when it exists (without ``--algo``: the scena
 recipe, PPO): algorithm, EnvConfig overrides (action mode and limit,
 decision period, shaping), hyper-parameters (network, ``log_std_init``, rollout sizes),
 budget (timesteps and a wall-time limit) and the observation treatment. Every entry states the
-measured run it comes from (``baselines/TRAINING_NOTES.md``); scenarios without a recipe keep
+measured run it comes from (``baselines/learning/TRAINING_NOTES.md``); scenarios without a recipe keep
 the generic defaults of ``baselines.learning.train``.
 
-Why these overrides (``baselines/TRAINING_NOTES.md`` has the measurements):
+Why these overrides (``baselines/learning/TRAINING_NOTES.md`` has the measurements):
 
 - ``action_mode="accel"`` with ``accel_max=0.08`` m/s^2: the default hull is directionally
   (yaw-) unstable and has little yaw authority. Through the hand-point feedback linearisation

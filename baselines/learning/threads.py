@@ -1,7 +1,7 @@
 """One torch thread count for training, evaluation and the demo, set once at start-up.
 
 torch's default (one thread per core, plus inter-op threads) ran PPO 5-10x slower on a shared
-2-core machine than one thread (baselines/TRAINING_NOTES.md): the policies are small MLPs, so
+2-core machine than one thread (baselines/learning/TRAINING_NOTES.md): the policies are small MLPs, so
 the thread pool costs more than it gains. Every command line therefore takes ``--threads``
 (default 1; 0 keeps torch's own default) and calls :func:`set_torch_threads` before any model
 is built or loaded.

@@ -48,7 +48,7 @@ wall time, with the consensus baseline's level) and evaluates the final model de
 (``baselines/learning/curves.py``; ``--no-curves`` skips both).
 
 Why the defaults are what they are (action mode, ``accel_max=0.08`` for the shipped models,
-SAC rather than PPO, buffer size) and every experiment behind them: ``baselines/TRAINING_NOTES.md``.
+SAC rather than PPO, buffer size) and every experiment behind them: ``baselines/learning/TRAINING_NOTES.md``.
 """
 
 from __future__ import annotations
