@@ -24,6 +24,7 @@ import numpy as np
 
 from ..env import UUVFormationEnv
 from . import missing_extra, parse_fields, split_env_config
+from .ray_cluster import ENV_OPTIONS, connect, episode_steps
 
 try:
     from ray.rllib.algorithms.ppo import PPOConfig
@@ -44,10 +45,9 @@ SHARED_POLICY = "shared"
 METRIC_MEAN, METRIC_FINAL = "uuv_formation_error_mean", "uuv_formation_error_final"
 
 
-#: Env-config keys that are not EnvConfig fields: ``num_envs`` (None: one PettingZoo env; an
-#: integer: that many environments in one :class:`UUVBatchedMultiAgentEnv`) and
-#: ``scale_observations`` (batched env only).
-ENV_OPTIONS: dict[str, Any] = {"num_envs": None, "scale_observations": False}
+# ENV_OPTIONS (``uuv_env/integrations/ray_cluster.py``): env-config keys that are not EnvConfig
+# fields: ``num_envs`` (None: one PettingZoo env; an integer: that many environments in one
+# :class:`UUVBatchedMultiAgentEnv`) and ``scale_observations`` (batched env only).
 
 
 def _split_options(env_config: dict[str, Any]) -> tuple[dict[str, Any], str, dict[str, Any]]:
@@ -196,7 +196,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--env-runners", type=int, default=1)
     p.add_argument("--envs-per-runner", type=int, default=1)
     p.add_argument("--iterations", type=int, default=5)
-    p.add_argument("--train-batch-size", type=int, default=4000)
+    p.add_argument("--train-batch-size", type=int, default=None,
+                   help="env steps per iteration (default: one whole episode per env of every "
+                        "runner, at least 4000, so every iteration reports a formation error)")
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--minibatch-size", type=int, default=512, help="env steps per minibatch")
     p.add_argument("--epochs", type=int, default=5)
@@ -208,12 +210,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                    help="EnvConfig fields and ENV_OPTIONS, e.g. action_mode=accel num_envs=10")
     args = p.parse_args(argv)
-    ray.init(address=args.address, include_dashboard=False)
+    fields = parse_fields(args.set)
+    batch = args.train_batch_size or max(4000, args.env_runners * args.envs_per_runner
+                                         * episode_steps(args.scenario, fields))
+    connect(ray, args.address)
     cfg = ppo_config(args.scenario, num_env_runners=args.env_runners, envs_per_runner=args.envs_per_runner,
-                     train_batch_size=args.train_batch_size, minibatch_size=args.minibatch_size,
+                     train_batch_size=batch, minibatch_size=args.minibatch_size,
                      num_epochs=args.epochs, lr=args.lr, lambda_=args.lambda_,
                      hidden=args.hidden, free_log_std=args.std_init is not None, seed=args.seed,
-                     **parse_fields(args.set))
+                     **fields)
     algo = cfg.build_algo()
     if args.std_init is not None:
         set_initial_std(algo, args.std_init)
