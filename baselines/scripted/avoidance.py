@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from baselines.scripted.base import WorldObservation
+from baselines.scripted.base import WorldObservation, perp
 
 __all__ = ["ObstacleAvoidance", "clearance_profile"]
 
@@ -65,10 +65,6 @@ def soft_positive(z: np.ndarray, width: float) -> tuple[np.ndarray, np.ndarray, 
     """Smooth ``max(0, z)``: ``(z + sqrt(z^2 + width^2)) / 2``, with first and second derivative."""
     root = np.sqrt(z * z + width * width)
     return 0.5 * (z + root), 0.5 * (1.0 + z / root), 0.5 * width * width / root ** 3
-
-
-def _perp(vec: np.ndarray) -> np.ndarray:
-    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -133,7 +129,7 @@ class ObstacleAvoidance:
         speed = np.linalg.norm(sv, axis=-1)
         t_hat = np.where(speed[..., None] > 1e-6, sv / np.maximum(speed, 1e-6)[..., None],
                          w.heading)
-        n_hat = _perp(t_hat)
+        n_hat = perp(t_hat)
         q = -w.error[..., None, :] - w.ob_position  # slot relative to each obstacle centre
         th, nh = t_hat[..., None, :], n_hat[..., None, :]
         x, y = _dot(q, th), _dot(q, nh)

@@ -33,7 +33,7 @@ from uuv_env.decision import make_core
 from uuv_env.observations import ObservationLayout
 
 __all__ = ["Policy", "BatchPolicy", "RandomPolicy", "WorldObservation", "decode_world",
-           "to_obs_frame", "BatchRun", "run_batched", "agent_name"]
+           "to_obs_frame", "BatchRun", "run_batched", "agent_name", "rotate", "perp"]
 
 SeedLike = int | Sequence[int | None] | None
 
@@ -166,10 +166,15 @@ class WorldObservation:
     nb_plan_valid: np.ndarray | None = None
 
 
-def _rotate(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+def rotate(vec: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     """Rotate 2-vectors ``vec`` (..., 2) by the angle with cosine ``c`` and sine ``s`` (...)."""
     x, y = vec[..., 0], vec[..., 1]
     return np.stack([c * x - s * y, s * x + c * y], axis=-1)
+
+
+def perp(vec: np.ndarray) -> np.ndarray:
+    """Rotate 2-vectors (..., 2) by +90 degrees."""
+    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
 
 
 def decode_world(obs: np.ndarray, layout: ObservationLayout, frame: str,
@@ -188,14 +193,14 @@ def decode_world(obs: np.ndarray, layout: ObservationLayout, frame: str,
     body = frame == "body"
 
     def world(vec: np.ndarray, cc=c, ss=s) -> np.ndarray:
-        return _rotate(vec, cc, ss) if body else vec
+        return rotate(vec, cc, ss) if body else vec
 
     u, v, r = np.moveaxis(layout.own_field(obs, "body_velocity"), -1, 0)
     if ground:
         velocity = world(layout.own_field(obs, "slot_error_rate")) \
             + world(layout.own_field(obs, "slot_velocity"))
     else:
-        velocity = _rotate(np.stack([u, v], -1), c, s)
+        velocity = rotate(np.stack([u, v], -1), c, s)
     cn, sn = c[..., None], s[..., None]
     nb_vel = world(layout.neighbours(obs, "rel_velocity"), cn, sn) + velocity[..., None, :]
     if layout.num_obstacles:
@@ -238,7 +243,7 @@ def to_obs_frame(vec_world: np.ndarray, heading: np.ndarray, frame: str) -> np.n
     """World 2-vectors (B, N, 2) -> the observation frame (body: rotate by -psi)."""
     if frame != "body":
         return vec_world
-    return _rotate(vec_world, heading[..., 0], -heading[..., 1])
+    return rotate(vec_world, heading[..., 0], -heading[..., 1])
 
 
 # ------------------------------------------------------------------ batched evaluation

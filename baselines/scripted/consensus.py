@@ -73,7 +73,7 @@ from uuv_env.observations import ObservationLayout
 
 from baselines.scripted.finned_autopilot import FinnedAutopilot
 from baselines.scripted.information import fill_relative
-from baselines.scripted.base import BatchPolicy, WorldObservation, decode_world, to_obs_frame
+from baselines.scripted.base import BatchPolicy, WorldObservation, decode_world, perp, to_obs_frame
 
 __all__ = ["tau_star", "network_matrix", "delay_margin", "effective_delay", "constant_delay_for",
            "simulate_linear_network",
@@ -196,11 +196,6 @@ def simulate_linear_network(m: np.ndarray, gamma: float, tau: float, e0: np.ndar
 
 
 # ------------------------------------------------------------------ the policy
-def _perp(vec: np.ndarray) -> np.ndarray:
-    """Rotate 2-vectors (..., 2) by +90 degrees."""
-    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
-
-
 class ConsensusPolicy(BatchPolicy):
     """The delayed consensus controller (1) on the hand points, as a :class:`BatchPolicy`.
 
@@ -299,11 +294,15 @@ class ConsensusPolicy(BatchPolicy):
     TUNED_PINNED = dict(TUNED, coupling=0.15, link_limit=2.0)
 
     @classmethod
+    def tuned_gains(cls, config: EnvConfig) -> dict:
+        """The tuned gains of ``config``'s information structure: :attr:`TUNED_PINNED` with
+        leaders-only information, else :attr:`TUNED`."""
+        return cls.TUNED_PINNED if config.reference_access == "pinned" else cls.TUNED
+
+    @classmethod
     def tuned(cls, config: EnvConfig, **overrides) -> ConsensusPolicy:
-        """The controller with the :attr:`TUNED` gains (:attr:`TUNED_PINNED` with leaders-only
-        information); ``overrides`` win."""
-        base = cls.TUNED_PINNED if config.reference_access == "pinned" else cls.TUNED
-        return cls(config, **{**base, **overrides})
+        """The controller with the :meth:`tuned_gains` of ``config``; ``overrides`` win."""
+        return cls(config, **{**cls.tuned_gains(config), **overrides})
 
     @classmethod
     def from_env(cls, env, **kwargs) -> ConsensusPolicy:
@@ -356,10 +355,10 @@ class ConsensusPolicy(BatchPolicy):
         _, t_hat, omega = self._slot_turn(w, self._water(w))
         beta = self._sideslip(omega)
         cb, sb = np.cos(beta)[..., None], np.sin(beta)[..., None]
-        d = cb * t_hat + sb * _perp(t_hat)
+        d = cb * t_hat + sb * perp(t_hat)
         sa = w.slot_acceleration
         eh = w.error + L * (c - d)
-        ehd = w.error_rate + L * (w.r[..., None] * _perp(c) - omega[..., None] * _perp(d))
+        ehd = w.error_rate + L * (w.r[..., None] * perp(c) - omega[..., None] * perp(d))
         ff = sa - L * (omega * omega)[..., None] * d
         return eh, ehd, ff
 
@@ -368,7 +367,7 @@ class ConsensusPolicy(BatchPolicy):
         water-relative velocity, or None without the relative-velocity current model."""
         if self.config.current_model != "relative":
             return None
-        return w.velocity - (w.u[..., None] * w.heading + w.v[..., None] * _perp(w.heading))
+        return w.velocity - (w.u[..., None] * w.heading + w.v[..., None] * perp(w.heading))
 
     def _slot_turn(self, w: WorldObservation, water: np.ndarray | None = None
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -417,9 +416,9 @@ class ConsensusPolicy(BatchPolicy):
         speed = np.sqrt(sv_j[..., :1] ** 2 + sv_j[..., 1:] ** 2)
         t_j = np.where(speed > 1e-3, sv_j / np.maximum(speed, 1e-9), c_j)
         beta = self._sideslip(omega)[..., None, None]
-        d_j = np.cos(beta) * t_j + np.sin(beta) * _perp(t_j)
+        d_j = np.cos(beta) * t_j + np.sin(beta) * perp(t_j)
         eh = w.nb_error + L * (c_j - d_j)
-        ehd = w.nb_error_rate + L * (w.nb_yaw_rate[..., None] * _perp(c_j) - om * _perp(d_j))
+        ehd = w.nb_error_rate + L * (w.nb_yaw_rate[..., None] * perp(c_j) - om * perp(d_j))
         return eh, ehd
 
     def neighbour_weights(self, w: WorldObservation) -> np.ndarray:

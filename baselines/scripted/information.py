@@ -28,13 +28,9 @@ from dataclasses import replace
 
 import numpy as np
 
-from baselines.scripted.base import WorldObservation
+from baselines.scripted.base import WorldObservation, perp
 
-__all__ = ["fill_relative", "relative_errors", "freshest_leader", "broadcast_turn_rate"]
-
-
-def _perp(vec: np.ndarray) -> np.ndarray:
-    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
+__all__ = ["fill_relative", "relative_errors", "freshest_leader", "broadcast_turn_rate", "slot_turn_rate"]
 
 
 def freshest_leader(w: WorldObservation) -> tuple[np.ndarray, np.ndarray]:
@@ -57,7 +53,7 @@ def broadcast_turn_rate(w: WorldObservation) -> np.ndarray | None:
     return np.where(ok, rate, 0.0)
 
 
-def _slot_turn_rate(w: WorldObservation) -> np.ndarray:
+def slot_turn_rate(w: WorldObservation) -> np.ndarray:
     """Turn rate (B, N) of the own slot: the leaders' broadcast turn rate where the layout has
     it (the slot acceleration also holds the alpha J R delta and centripetal terms, biased in
     the ramps), else from the slot velocity and acceleration (0 when at rest)."""
@@ -75,8 +71,8 @@ def relative_errors(w: WorldObservation) -> tuple[np.ndarray, np.ndarray]:
     (B, N, k, 2), world frame, from relative information only (module docstring)."""
     if w.nb_slot_offset is None:
         raise ValueError("relative_errors needs the slot_offset field (EnvConfig.obs_slot_offset)")
-    omega = _slot_turn_rate(w)[..., None, None]
-    v_slot_j = w.slot_velocity[..., None, :] + omega * _perp(w.nb_slot_offset)
+    omega = slot_turn_rate(w)[..., None, None]
+    v_slot_j = w.slot_velocity[..., None, :] + omega * perp(w.nb_slot_offset)
     rel = -w.nb_position + w.nb_slot_offset - w.nb_age[..., None] * v_slot_j
     rate_j = w.nb_velocity - v_slot_j
     return rel, rate_j

@@ -33,8 +33,8 @@ from dataclasses import replace
 
 import numpy as np
 
-from baselines.scripted.base import WorldObservation, decode_world
-from baselines.scripted.information import broadcast_turn_rate, freshest_leader
+from baselines.scripted.base import WorldObservation, decode_world, perp, rotate
+from baselines.scripted.information import freshest_leader, slot_turn_rate
 from baselines.scripted.slow_link import FAR_AWAY, SlowLinkConsensus
 
 __all__ = ["PredictorPinning", "ODOMETRY_STEPS"]
@@ -42,15 +42,6 @@ __all__ = ["PredictorPinning", "ODOMETRY_STEPS"]
 #: Control periods of own velocity history kept for dead reckoning (the observation's ages are
 #: clipped at ``EnvConfig.obs_age_limit``, 60 s = 600 periods by default).
 ODOMETRY_STEPS = 1024
-
-
-def _perp(vec: np.ndarray) -> np.ndarray:
-    return np.stack([-vec[..., 1], vec[..., 0]], axis=-1)
-
-
-def _rotate(vec: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.stack([c * vec[..., 0] - s * vec[..., 1], s * vec[..., 0] + c * vec[..., 1]], axis=-1)
 
 
 class PredictorPinning(SlowLinkConsensus):
@@ -113,23 +104,18 @@ class PredictorPinning(SlowLinkConsensus):
         k, has_leader = freshest_leader(w)
         tau = np.take_along_axis(w.nb_age, k[..., None], -1)[..., 0]
         tau = np.where(has_leader, tau, 0.0)
-        omega = broadcast_turn_rate(w)
-        plan_known = omega is not None
+        omega = slot_turn_rate(w)  # broadcast with the plan through messages, else from the slot
         sv_s, sa_s = w.slot_velocity, w.slot_acceleration
         own_ref = w.pinned > 0.5  # these observe the plan now
-        if plan_known:
-            tau_p = np.where(own_ref, 0.0, tau)
-        else:  # the plan is current; the slot turns at the rate its acceleration gives
-            tau_p = np.zeros_like(tau)
-            sv2 = np.sum(sv_s * sv_s, axis=-1)
-            omega = np.where(sv2 > 1e-6, (sv_s[..., 0] * sa_s[..., 1] - sv_s[..., 1] * sa_s[..., 0])
-                             / np.maximum(sv2, 1e-6), 0.0)
+        plan_known = w.nb_plan_turn_rate is not None  # else the own plan is current
+        tau_p = np.where(own_ref, 0.0, tau) if plan_known else np.zeros_like(tau)
         sv_now = sv_s + tau_p[..., None] * sa_s
         off_s = w.nb_slot_offset
-        off_now = _rotate(off_s, (omega * tau_p)[..., None])
+        angle = (omega * tau_p)[..., None]
+        off_now = rotate(off_s, np.cos(angle), np.sin(angle))
         # slot j from its send time to now, velocity linear in time from the plan at s*
         tau_j = w.nb_age
-        v_j = sv_s[..., None, :] + omega[..., None, None] * _perp(off_s)
+        v_j = sv_s[..., None, :] + omega[..., None, None] * perp(off_s)
         a_j = sa_s[..., None, :] - (omega * omega)[..., None, None] * off_s
         ts = tau_p[..., None]
         moved = tau_j[..., None] * v_j + 0.5 * a_j * (ts * ts - (ts - tau_j) ** 2)[..., None]
