@@ -52,7 +52,7 @@ def _config(scenario: str, over: dict) -> EnvConfig:
 def _margin(policy) -> float:
     n = policy.config.num_vehicles
     if isinstance(policy, SlowLinkConsensus):  # the tuned gains it was built from
-        base = ConsensusPolicy.TUNED_PINNED if policy.relative else ConsensusPolicy.TUNED
+        base = ConsensusPolicy.tuned_gains(policy.config)
         return delay_margin(policy.adjacency, np.ones(n) * policy.pinning, base["gamma"],
                             base["coupling"], base["pinning_gain"])
     return policy.margin

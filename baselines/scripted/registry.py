@@ -36,8 +36,7 @@ def scripted_policy(config, avoidance: ObstacleAvoidance | None = None, **kwargs
     from baselines.scripted.slow_link import SlowLinkConsensus, schedule_interval
 
     if active(config):
-        base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
-        gains = {**base, **kwargs}
+        gains = {**ConsensusPolicy.tuned_gains(config), **kwargs}
         n = config.num_vehicles
         margin = delay_margin(comms.static_adjacency(config.topology, n, config.adjacency),
                               comms.pinning_vector(config.pinned_indices, n), gains.get("gamma", 1.0),
@@ -64,22 +63,27 @@ def pinning_policy(config, **kwargs):
     On the ordinary 0.1 s broadcast of the v1 scenarios it is a stronger controller than the
     coupled consensus law, because it does not wait for the slow common mode of the leaders to
     spread through the follower-follower links (``benchmarks/results/comparison_v1``)."""
-    from baselines.scripted.consensus import ConsensusPolicy
     from baselines.scripted.slow_link import SlowLinkConsensus
 
-    base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
-    return SlowLinkConsensus(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})
+    return _leaders_only(SlowLinkConsensus, config, kwargs)
+
+
+def _leaders_only(cls, config, kwargs):
+    """``cls`` (a leaders-only pinning law) with the tuned gains and slot-side avoidance of
+    :func:`pinning_policy`, ``kwargs`` on top."""
+    from baselines.scripted.consensus import ConsensusPolicy
+
+    return cls(config, **{**ConsensusPolicy.tuned_gains(config), "avoidance": ObstacleAvoidance(side="slot"),
+                          **kwargs})
 
 
 def predictor_policy(config, **kwargs):
     """Predictor-based delay compensation (:class:`baselines.scripted.predictor.PredictorPinning`):
     leaders-only pinning on the present reconstructed from the delayed messages, with the gains
     and options of :func:`pinning_policy`. ``make_policy("predictor")`` builds it."""
-    from baselines.scripted.consensus import ConsensusPolicy
     from baselines.scripted.predictor import PredictorPinning
 
-    base = ConsensusPolicy.TUNED_PINNED if config.reference_access == "pinned" else ConsensusPolicy.TUNED
-    return PredictorPinning(config, **{**base, "avoidance": ObstacleAvoidance(side="slot"), **kwargs})
+    return _leaders_only(PredictorPinning, config, kwargs)
 
 
 PolicyFactory = Callable[..., BatchPolicy]
