@@ -197,15 +197,7 @@ class ReferenceBank:
         c, s = np.cos(th), np.sin(th)
         vel = np.stack([u * c, u * s], axis=-1)
         acc = np.stack([du * c - u * w * s, du * s + u * w * c], axis=-1)
-        return ReferenceSample(np.stack([px, py], axis=-1), th, w, vel, acc, alpha)
-
-    def tangential(self, envs: np.ndarray, t: np.ndarray) -> np.ndarray:
-        """Rate of change of the speed (m/s^2) of environment ``envs[m]`` at ``t[m]``."""
-        envs = np.asarray(envs, np.int64).reshape(-1)
-        x = np.maximum(np.asarray(t, float).reshape(-1), 0.0) / self.period
-        k = np.minimum(np.floor(x + 1e-9).astype(np.int64), self.steps)
-        du = (self.table[envs, k + 1, 4] - self.table[envs, k, 4]) / self.period
-        return np.where(x > self.steps, 0.0, du)
+        return ReferenceSample(np.stack([px, py], axis=-1), th, w, vel, acc, alpha, speed_rate=du)
 
     def __call__(self, t: np.ndarray) -> ReferenceSample:
         """Every environment at its own time ``t`` (B,)."""
@@ -224,9 +216,6 @@ class FixedReferences:
 
     def at(self, envs: np.ndarray, t: np.ndarray) -> ReferenceSample:
         return self.base(np.asarray(t, float).reshape(-1))
-
-    def tangential(self, envs: np.ndarray, t: np.ndarray) -> np.ndarray:
-        return np.zeros(np.asarray(t, float).size)  # constant speed
 
     def __call__(self, t: np.ndarray) -> ReferenceSample:
         return self.base(t)

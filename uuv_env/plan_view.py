@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .comms import offdiag
 from .observation_fields import PLAN, names_and_widths
 
 __all__ = ["NEIGHBOUR_PLAN_FIELDS", "freshest_leader_steps", "own_plan", "neighbour_plan",
@@ -65,8 +66,6 @@ def design_offsets(delta: np.ndarray, heading: np.ndarray, senders: np.ndarray |
     """``slot_j - slot_i`` (B, N, k) complex, world frame, of each neighbour block: the design
     rotated by each receiver's plan heading ``heading`` (B, N). ``senders`` (B, N, k), or None
     for every other vehicle in index order."""
-    from .comms import offdiag
-
     d = delta[..., 0] + 1j * delta[..., 1]  # (B, N)
     if senders is None:
         diff = offdiag(d[:, None, :] - d[:, :, None])
@@ -90,7 +89,7 @@ def neighbour_plan(references, held: np.ndarray, sender_leader: np.ndarray, peri
     out[:, 0], out[:, 1] = np.cos(sample.heading), np.sin(sample.heading)
     out[:, 2] = np.hypot(sample.velocity[:, 0], sample.velocity[:, 1])
     out[:, 3] = sample.omega
-    out[:, 4] = references.tangential(envs, t)
+    out[:, 4] = 0.0 if sample.speed_rate is None else sample.speed_rate  # None: constant speed
     out[:, 5] = 1.0
     out = out.reshape(b, n, k, 6)
     out[~sender_leader] = 0.0

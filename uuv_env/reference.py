@@ -30,6 +30,7 @@ class ReferenceSample:
     velocity: np.ndarray  # (B, 2) m/s  (the paper's f(t))
     acceleration: np.ndarray  # (B, 2) m/s^2  (f'(t))
     alpha: np.ndarray  # (B,) rad/s^2, rate of change of the turn rate
+    speed_rate: np.ndarray | None = None  # (B,) m/s^2, rate of change of the speed (None: constant)
 
     def slots(self, delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """World position, velocity and acceleration (B, N, 2) of slots ``delta`` (B, N, 2)."""
