@@ -301,11 +301,9 @@ class AcousticChannel:
         kept in ``stale_own`` when older (needs ``EnvConfig.ranging_time="send"``)."""
         if self.stale_own is None:
             raise RuntimeError("own_at_send needs EnvConfig.ranging_time='send'")
-        b, n = self.num_envs, self.n
-        own_rows = np.broadcast_to((np.arange(b)[:, None] * n + np.arange(n)[None, :])[..., None],
-                                   held.shape)
-        flat = self.history.reshape(-1, MESSAGE_WIDTH)[:, _POSITION.start]
-        out = flat[(held & self._ring_mask) * np.int32(b * n) + own_rows]
+        own_rows = np.broadcast_to(self._rows_all.transpose(0, 2, 1), held.shape)  # b N + i: the receiver
+        flat, index = self._ring_rows(held, own_rows)
+        out = flat[index, _POSITION.start]
         old = held <= (step[:, None, None] - self.ring)
         if old.any():
             stale = self.stale_own
