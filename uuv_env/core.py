@@ -327,10 +327,8 @@ class Core:
         if self.sonar is not None:
             self.sonar.update(kin.x, kin.y, kin.c, kin.s, st.drift if self._navigating else None,
                               st.comm_key, st.episode, st.step)
-        if self.layout.plan:
-            return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key,
-                                           st.episode, delta=st.delta)
-        return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key, st.episode)
+        return self.observations.build(kin, self.channel, st.step, st.drift, st.comm_key, st.episode,
+                                       delta=st.delta)
 
     def episode_end(self, reason: list[str]) -> tuple[np.ndarray, np.ndarray]:
         """Terminated (a blow-up, ``reason`` not empty) and truncated (``max_cycles`` steps),

@@ -378,8 +378,9 @@ class KernelObservations(ObservationBuilder):
         return True, self.sonar.seen, np.ascontiguousarray(self.sonar.centre)
 
     def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
-              episode: np.ndarray) -> np.ndarray:
-        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop."""
+              episode: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
+        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop (``delta``
+        is not read: the kernel covers no layout with the plan through messages, :func:`supports`)."""
         lay = self.layout
         b, n = kin.x.shape
         obs = np.empty((b, n, lay.size), np.float32)
