@@ -24,6 +24,7 @@ a case covers at least those.
 from __future__ import annotations
 
 import functools
+import importlib
 import hashlib
 import os
 import sys
@@ -176,14 +177,19 @@ UNRECORDED_CALLS = {
 }
 
 
-def _load_numba_ufuncs() -> None:
-    """Have numba build its table of numpy ufuncs now, from the real ``np.<name>``: it reads them
-    when its CPU target first loads, which with the default backend is inside a traced rollout,
-    where they are wrappers without a ufunc's attributes."""
+def _load_lazy_imports() -> None:
+    """Import now what the project imports only on first use, so that their import-time code
+    runs before the wrappers go in: numba builds its table of numpy ufuncs from the real
+    ``np.<name>`` when its CPU target first loads (with the default backend, inside a traced
+    rollout, where they are wrappers without a ufunc's attributes), and importing scipy calls
+    ``np.log`` and others that no rollout computes (the exact planner and the PSK bit-error rate
+    import it on first call: a case run before any other in the process recorded them)."""
     try:
         import numba.np.npyimpl  # noqa: F401  (registers the ufuncs on import)
     except ImportError:  # no numba: the numpy backend, nothing to load
         pass
+    for module in ("scipy.optimize", "scipy.special"):  # uuv_env/planning.py, uuv_env/acoustics.py
+        importlib.import_module(module)
 
 
 class Trace:
@@ -196,7 +202,7 @@ class Trace:
         self._saved: dict[str, Callable] = {}
 
     def __enter__(self) -> Trace:
-        _load_numba_ufuncs()
+        _load_lazy_imports()
         for name in NUMPY_FUNCTIONS:
             f = self._saved[name] = getattr(np, name)
             setattr(np, name, self._wrap(name, f))
