@@ -32,7 +32,8 @@ residual the agent *is* the baseline), and the policy's mean starts at zero. obs
 default recipe is one; ``--variant plain`` gives the plain PPO recipe measured before it.
 Named variants (``--variant NAME``, :data:`VARIANTS`): keep-v1 ``long-delay`` trains the
 residual at a constant 0.7446 s delay (0.75 s effective: 1.5 x the v0 consensus margin of 0.496 s;
-keep-v1's own consensus margin is 0.342 s).
+keep-v1's own consensus margin is 0.342 s); keep-v2 ``plain`` trains PPO without a scripted base
+over the v2 delays, the row reported beside the residual.
 """
 
 from __future__ import annotations
@@ -146,6 +147,10 @@ VARIANTS: dict[str, dict[str, Recipe]] = {
     "keep-v1": {"long-delay": _residual("TRAINING_NOTES.md, keep-v1 long delay, PPO residual on "
                                         "consensus", 5_000_000, 1800.0, **LONG_DELAY)},
     "obstacle-v1": {"plain": _OBSTACLE_PLAIN["ppo"]},
+    # the learned policy alone over the same delays: the row beside the residual
+    "keep-v2": {"plain": Recipe(algo="ppo", overrides={**LEARNABLE_INTERFACE, **V2_DELAYS},
+                                hyperparams=dict(_PPO), timesteps=5_000_000, time_limit=1800.0,
+                                measured="TRAINING_NOTES.md, keep-v2 plain PPO")},
 }
 
 
@@ -198,7 +203,7 @@ def add_recipe_arguments(p) -> None:
     p.add_argument("--variant", default=None, metavar="NAME",
                    help="a named recipe variant of the scenario (baselines.learning.recipes.VARIANTS): "
                         "keep-v1 long-delay (PPO residual on consensus at a constant 0.7446 s "
-                        "delay), obstacle-v1 plain (PPO without the residual)")
+                        "delay), obstacle-v1 plain (PPO without the residual), keep-v2 plain")
     p.add_argument("--residual", default=None, metavar="BASE",
                    help="learn a residual on the scripted baseline BASE (e.g. consensus; "
                         "baselines/learning/residual.py), or 'none'. Default: the recipe's")
