@@ -59,7 +59,7 @@ METRICS: dict[str, str] = {
     "formed": "formed at end (fraction)",
     "collisions": "collisions",
     "min_separation": "min separation (m)",
-    "control_effort": "control effort (mean |a|^2)",
+    "control_effort": "control effort (mean squared normalised action)",
     "planned_cost": "planned assignment cost (m)",
 }
 
