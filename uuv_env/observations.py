@@ -216,10 +216,7 @@ class ObservationBuilder:
         obs_c = obs.view(np.complex64)
         plan = plan_heading = None
         if self._plan:
-            known = freshest_leader_steps(channel.held, self._leaders, self.access, step)
-            svel, sacc, plan_heading = own_plan(self.references, known, delta, cfg.control_period)
-            with_ref = self.access[None, :, None] > 0  # they observe the plan now, as in v1
-            plan = (np.where(with_ref, kin.svel, svel), np.where(with_ref, kin.sacc, sacc))
+            *plan, plan_heading = self.known_plan(kin, channel, step, delta)
         own = self._own_block(kin, drift, plan)
         obs_c[..., self._own] = own
         # Neighbours: the held messages as complex numbers (B, N, N-1, M) minus the own
@@ -271,9 +268,7 @@ class ObservationBuilder:
             o = nb_lay["slot_offset"].start
             nb[..., o], nb[..., o + 1] = off.real, off.imag
         if lay.plan:  # what each leader broadcast of the plan, as of its send time
-            ids = lay.neighbour_index(n)[None] if senders is None else senders
-            lead = np.broadcast_to(self._leaders[ids], held.shape)
-            fields = neighbour_plan(self.references, held, lead, cfg.control_period)
+            fields = self.broadcast_plan(held, senders)
             if self._body:
                 hc = (fields[..., 0] + 1j * fields[..., 1]) * own[..., self._heading.start, None].conj()
                 fields[..., 0], fields[..., 1] = hc.real, hc.imag
@@ -292,6 +287,24 @@ class ObservationBuilder:
             np.fmin(obs, self.high, out=obs)
             np.fmax(obs, self.low, out=obs)
         return obs
+
+    def known_plan(self, kin: Kinematics, channel: AcousticChannel, step: np.ndarray,
+                   delta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """With ``plan_source="messages"``: the slot velocity and acceleration (B, N, 2) each
+        vehicle knows (the plan at its freshest leader message; now for vehicles with the
+        reference) and the plan heading (B, N) there (:mod:`uuv_env.plan_view`)."""
+        known = freshest_leader_steps(channel.held, self._leaders, self.access, step)
+        svel, sacc, heading = own_plan(self.references, known, delta, self.config.control_period)
+        with_ref = self.access[None, :, None] > 0  # they observe the plan now, as in v1
+        return np.where(with_ref, kin.svel, svel), np.where(with_ref, kin.sacc, sacc), heading
+
+    def broadcast_plan(self, held: np.ndarray, senders: np.ndarray | None = None) -> np.ndarray:
+        """The plan (B, N, k, 6), world frame, that the sender of each neighbour block broadcast
+        at its send step ``held`` (B, N, k) (:func:`uuv_env.plan_view.neighbour_plan`); ``senders``
+        as in :meth:`uuv_env.channel.AcousticChannel.held_messages`."""
+        ids = self.layout.neighbour_index(held.shape[1])[None] if senders is None else senders
+        lead = np.broadcast_to(self._leaders[ids], held.shape)
+        return neighbour_plan(self.references, held, lead, self.config.control_period)
 
     def _obstacle_blocks(self, kin: Kinematics, drift: np.ndarray) -> np.ndarray:
         """Obstacle blocks (B, N, K, 4) in the observation frame."""

@@ -12,14 +12,17 @@ same order:
 - ``kinematics``: :func:`uuv_env.kernels.kinematics.kinematics` (slots, velocities and slot
   errors; the reference sample, B values, stays numpy);
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
-  and topology, i.i.d. packet loss, the message written straight into the ring) and the TDMA
+  and topology, per-episode delays, i.i.d. packet loss, the message written straight into the
+  ring, the receivers' own send-time positions) and the TDMA
   link layer, :class:`uuv_env.kernels.link.KernelLinkLayer` (any modem and loss model; slotted
   ALOHA and the broadcast link layer keep numpy);
 - ``score``: the episode metrics, :func:`uuv_env.kernels.metrics.update_metrics` (the reward
   terms that read them stay numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
   reference access, navigation drift, ranging noise, ``max_neighbours``, ``obs_slot_offset``,
-  charted obstacles, the sonar's obstacle blocks; its memory update stays numpy).
+  charted obstacles, the sonar's obstacle blocks, send-time ranging, the plan through messages
+  with the plan's reference evaluations kept numpy; its memory update stays numpy; the plan
+  through messages with ``max_neighbours`` keeps the numpy stage).
 
 A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
 stage runs where, :func:`build_stages` builds the stage objects accordingly (the core names no

@@ -4,7 +4,9 @@
 loop per environment: the counter-based hash of :func:`uuv_env.rng.hash_uniform_pair` (the same
 SplitMix64 integer arithmetic, so the same draws), the delay of every model of
 :func:`uuv_env.comms.delay_steps`, i.i.d. packet loss, the range-limited topology, the "keep
-the newest" update and the copy of held messages whose ring slot is about to be overwritten.
+the newest" update, the per-episode delays of ``delay_range`` and the copy of held messages
+whose ring slot is about to be overwritten (with ``ranging_time="send"`` also of the receiver's
+own position at the send step, ``stale_own``).
 With the link layer (``uuv_env/link.py``) the channel keeps the numpy ``deliver`` around
 :class:`uuv_env.kernels.link.KernelLinkLayer`, whose TDMA decisions are a kernel; slotted ALOHA
 and the broadcast link layer (a modem's time on air, ``message_period``) are outside the cover
@@ -18,7 +20,7 @@ import math
 import numpy as np
 
 from .. import link
-from ..channel import MESSAGE_FIELDS, AcousticChannel
+from ..channel import MESSAGE_FIELDS, AcousticChannel, message_pair
 from ..comms import _PURPOSE_DELAY_LOSS
 from ._jit import inline, jit
 from .kinematics import PACKED_FIELDS, pack_and_broadcast
@@ -28,6 +30,8 @@ __all__ = ["KernelChannel", "distances", "supports_link"]
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
+#: the message entry (complex64) of the sender's position, copied into ``stale_own``
+_POSITION_ENTRY = message_pair("x").start
 
 
 @inline
@@ -52,8 +56,11 @@ def distances(x, y, out):
 
 @jit
 def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth, jitter,
-             max_range, sound_speed, const_d, loss, draw, ranged, comm_range, ring, history, stale):
-    """Models: 0 none, 1 constant (``const_d`` steps), 2 uniform, 3 acoustic."""
+             max_range, sound_speed, const_d, loss, draw, ranged, comm_range, ring, history, stale,
+             per_env, env_delay, send_time, stale_own):
+    """Models: 0 none, 1 constant (``const_d`` steps), 2 uniform, 3 acoustic; ``per_env``: each
+    environment's own constant delay ``env_delay`` (B,) instead (``delay_range``);
+    ``send_time``: also copy the receiver's own position into ``stale_own`` (B, N, N)."""
     nb, n = held.shape[0], held.shape[1]
     scale = 1.0 / 4294967296.0
     low32 = np.uint64(0xFFFFFFFF)
@@ -77,7 +84,9 @@ def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth
                     z = _mix(base + np.uint64(i * n + j + 1) * _GOLDEN)
                     u_delay = np.float64(z >> np.uint64(32)) * scale
                     u_loss = np.float64(z & low32) * scale
-                if model == 0:
+                if per_env:
+                    d = np.int64(env_delay[b])
+                elif model == 0:
                     d = 0
                 elif model == 1:
                     d = const_d
@@ -98,15 +107,15 @@ def _deliver(held, link, static, dist, step, key, episode, model, tau, cp, depth
                 h = np.int64(held[b, i, j])
                 if h == st + 1 - ring:
                     stale[b, i, j, :] = history[b, h & mask, j, :]
+                    if send_time:
+                        stale_own[b, i, j] = history[b, h & mask, i, _POSITION_ENTRY]
 
 
 def supports_link(config) -> bool:
     """Whether the channel kernels cover ``config``'s link layer: none (the ideal broadcast) or
-    TDMA (any modem, loss model and guard); slotted ALOHA and the broadcast link layer do not;
-    nor yet the receivers' own send-time positions of ``ranging_time="send"`` or the
-    per-episode delays of ``delay_range`` (numpy)."""
-    if config.ranging_time == "send" or config.delay_range is not None:
-        return False
+    TDMA (any modem, loss model and guard); slotted ALOHA and the broadcast link layer do not.
+    The receivers' own send-time positions (``ranging_time="send"``) and the per-episode delays
+    (``delay_range``) are covered."""
     return not link.active(config) or config.medium_access == "tdma"
 
 
@@ -136,6 +145,8 @@ class KernelChannel(AcousticChannel):
             raise AssertionError(f"message fields {MESSAGE_FIELDS}: the broadcast kernel writes "
                                  f"{PACKED_FIELDS}")
         self._no_drift = np.zeros((num_envs, self.n, 2))
+        self._no_env_delay = np.zeros(1, np.int32)
+        self._no_stale_own = np.zeros((1, 1, 1), np.complex64)
 
     # The ring is laid out environment-major in memory, ``history_by_env`` (B, H, N, M), so that
     # one environment's messages are close together for the kernels; ``history`` is the
@@ -163,7 +174,11 @@ class KernelChannel(AcousticChannel):
                  float(cfg.delay_seconds), float(cfg.control_period), int(self.depth),
                  float(cfg.delay_jitter), float(cfg.acoustic_max_range), float(cfg.sound_speed),
                  int(self._const_d), float(cfg.packet_loss), self._draw, self._range,
-                 float(cfg.comm_range), int(self.ring), self.history_by_env, self.stale)
+                 float(cfg.comm_range), int(self.ring), self.history_by_env, self.stale,
+                 self.episode_delay is not None,
+                 self._no_env_delay if self.episode_delay is None else self.episode_delay.reshape(-1),
+                 self.stale_own is not None,
+                 self._no_stale_own if self.stale_own is None else self.stale_own)
 
     def _ring_rows(self, held: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """As :meth:`uuv_env.channel.AcousticChannel._ring_rows` for the environment-major ring

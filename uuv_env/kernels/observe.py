@@ -5,9 +5,12 @@ done in one loop per vehicle: the own block (slot error with navigation drift, w
 reference access, rotated into the body frame), the neighbour blocks read straight from the
 channel's ring or its stale copies (every delay model and topology, the full layout and the
 ``max_neighbours`` selection of the nearest linked senders), the design's ``slot_offset``, the
-charted obstacles and the clip to the published bounds. It performs the numpy path's float32 and
-float64 operations in the same order, with numpy's complex-multiply rounding found by
-:mod:`uuv_env.kernels.probe`, so the observations are bit-identical to the numpy path's.
+charted obstacles, v2's send-time ranging (``ranging_time="send"``) and plan through messages
+(``plan_source="messages"``: the plan each vehicle knows and each leader's broadcast are
+evaluated by :mod:`uuv_env.plan_view`, numpy, and rotated and written in the loop) and the clip
+to the published bounds. It performs the numpy path's float32 and float64 operations in the
+same order, with numpy's complex-multiply rounding found by :mod:`uuv_env.kernels.probe`, so
+the observations are bit-identical to the numpy path's.
 The ranging noise is drawn by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair
 and added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
 the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) before ``build``.
@@ -51,9 +54,11 @@ _OB_POSITION, _OB_RADIUS, _OB_PRESENT = (_OBSTACLE[f].start for f in ("rel_posit
 
 
 def supports(config) -> bool:
-    """Whether the kernel covers ``config``: every observation option of v0 and v1; not yet the
-    plan read from messages nor the send-time ranging of v2 (those run on numpy)."""
-    return config.plan_source == "current" and config.ranging_time == "receive"
+    """Whether the kernel covers ``config``: every observation option of v0, v1 and v2 but the
+    plan through messages together with ``max_neighbours`` (that pair runs on numpy). With the
+    plan through messages the reference is evaluated by numpy (:mod:`uuv_env.plan_view`: the
+    plan each vehicle knows and what each leader broadcast) and handed to the kernel."""
+    return config.plan_source == "current" or config.max_neighbours is None
 
 
 @inline
@@ -81,6 +86,13 @@ def _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, 
     obs[b, i, _BODY_VELOCITY + 1] = np.float32(kv[b, i])
     obs[b, i, _BODY_VELOCITY + 2] = np.float32(kr[b, i])
     obs[b, i, _PINNED] = np.float32(pinning[i])
+
+
+@inline
+def _as_complex(x, y, fused):
+    """numpy's ``x + 1j * y`` of two float64 (the signed zeros included)."""
+    re, im = cmul(0.0, 1.0, y, 0.0, fused)
+    return x + re, 0.0 + im
 
 
 @inline
@@ -155,15 +167,21 @@ def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, 
 
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
-           obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre):
+           obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre,
+           stale_own, delta, turn, plan_fields):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N)); ``lay``: where each
     field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
     ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block;
     ``sonar``: the obstacle blocks come from the sonar's memory ``seen`` (B, N, K) and ``centre``
-    (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them."""
-    navigating, body, fused, nearest, with_offset, ranging = flags
-    nb_start, nb_size, offset_at, id_at, present_at, ob_start = lay
+    (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them. With ``send_time``
+    (``ranging_time="send"``) the position is taken relative to the receiver's own broadcast of
+    the send step (the ring, or ``stale_own`` (B, N, N, 2) when older). With ``plan`` (the plan
+    through messages) the design offset is ``delta`` (B, N, 2) rotated by each receiver's plan
+    heading ``turn`` (B, N, 2: cos, sin as numpy's ``exp(1j h)``), and ``plan_fields``
+    (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame."""
+    navigating, body, fused, nearest, with_offset, ranging, send_time, plan = flags
+    nb_start, nb_size, offset_at, id_at, present_at, ob_start, plan_at = lay
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
     near_d2 = np.empty(max(k, 1), np.float32)
     nbv, n = held.shape[0], held.shape[1]
@@ -204,8 +222,16 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     hb = h & mask
                     for f in range(m2):
                         msg[f] = hist[b, hb, j, f]
-                msg[_MSG_X] -= x32
-                msg[_MSG_Y] -= y32
+                if send_time:  # p_j(t_s) - p_i(t_s): the receiver's own broadcast of that step
+                    if h <= np.int64(step[b]) - ring:
+                        msg[_MSG_X] -= stale_own[b, i, j, 0]
+                        msg[_MSG_Y] -= stale_own[b, i, j, 1]
+                    else:
+                        msg[_MSG_X] -= hist[b, h & mask, i, _MSG_X]
+                        msg[_MSG_Y] -= hist[b, h & mask, i, _MSG_Y]
+                else:
+                    msg[_MSG_X] -= x32
+                    msg[_MSG_Y] -= y32
                 msg[_MSG_VX] -= vx32
                 msg[_MSG_VY] -= vy32
                 if ranging:
@@ -222,7 +248,16 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                 flat[base + o] = _clip(np.float32(np.int64(step[b]) - h) * cp, low[o], high[o])
                 o = at + _LINK
                 flat[base + o] = _clip(np.float32(link[b, i, j]), low[o], high[o])
-                if with_offset:
+                if with_offset and plan:  # the design, rotated by the plan heading the receiver knows
+                    djr, dji = _as_complex(delta[b, j, 0], delta[b, j, 1], fused)
+                    dir_, dii = _as_complex(delta[b, i, 0], delta[b, i, 1], fused)
+                    ore, oim = cmul(djr - dir_, dji - dii, turn[b, i, 0], turn[b, i, 1], fused)
+                    if body:
+                        ore, oim = cmul(ore, oim, kc[b, i], -ks[b, i], fused)
+                    o = at + offset_at
+                    flat[base + o] = _clip(np.float32(ore), low[o], high[o])
+                    flat[base + o + 1] = _clip(np.float32(oim), low[o + 1], high[o + 1])
+                elif with_offset:
                     ore = (kx[b, j] - kex[b, j]) - (kx[b, i] - kex[b, i])
                     oim = (ky[b, j] - key[b, j]) - (ky[b, i] - key[b, i])
                     if body:
@@ -230,6 +265,17 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     o = at + offset_at
                     flat[base + o] = _clip(np.float32(ore), low[o], high[o])
                     flat[base + o + 1] = _clip(np.float32(oim), low[o + 1], high[o + 1])
+                if plan:  # the plan the sender broadcast (zeros unless a leader)
+                    hre, him = plan_fields[b, i, q, 0], plan_fields[b, i, q, 1]
+                    if body:
+                        hre, him = _as_complex(hre, him, fused)
+                        hre, him = cmul(hre, him, kc[b, i], -ks[b, i], fused)
+                    o = at + plan_at
+                    flat[base + o] = _clip(np.float32(hre), low[o], high[o])
+                    flat[base + o + 1] = _clip(np.float32(him), low[o + 1], high[o + 1])
+                    for f in range(2, 6):
+                        flat[base + o + f] = _clip(np.float32(plan_fields[b, i, q, f]), low[o + f],
+                                                   high[o + f])
                 if nearest:
                     o = at + id_at
                     flat[base + o] = _clip(np.float32(j / (n - 1)), low[o], high[o])
@@ -280,6 +326,7 @@ def _by_env(channel) -> np.ndarray:
 
 #: the Kinematics attributes handed to the kernel, in this order (unpacked once in ``_build``)
 _FIELDS = ("x", "u", "v", "r", "c", "s", "vx", "vy", "y", "ex", "ey", "evx", "evy")
+_EVX = _FIELDS.index("evx")  # evx, evy: replaced by the plan's with the plan through messages
 
 
 class KernelOffsets(NamedTuple):
@@ -296,6 +343,7 @@ class KernelOffsets(NamedTuple):
     vehicle_id: int
     present: int
     ob_start: int
+    plan: int
 
 
 class KernelFlags(NamedTuple):
@@ -307,11 +355,15 @@ class KernelFlags(NamedTuple):
     nearest: bool
     slot_offset: bool
     ranging: bool
+    send_time: bool
+    plan: bool
 
 
 #: the own fields the kernel writes, with their widths (checked against the layout)
 _OWN_WIDTHS = {"heading": 2, "slot_error": 2, "slot_error_rate": 2, "slot_velocity": 2,
                "slot_acceleration": 2, "body_velocity": 3, "pinned": 1}
+#: the plan fields of a neighbour block, in order, with their widths (``plan_source="messages"``)
+_PLAN_WIDTHS = {"plan_heading": 2, "plan_speed": 1, "plan_turn_rate": 1, "plan_accel": 1, "plan_valid": 1}
 #: the own fields the kernel rotates into the body frame (``_own``)
 _OWN_ROTATED = ("slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration")
 
@@ -334,8 +386,15 @@ def kernel_offsets(layout) -> KernelOffsets:
 
     def at(name):
         return nb[name].start if name in nb else -1
+    if layout.plan:
+        start = nb["plan_heading"].start
+        for name, width in _PLAN_WIDTHS.items():
+            if nb.get(name) != slice(start, start + width):
+                raise AssertionError(f"the plan fields must be adjacent, as {_PLAN_WIDTHS} (the "
+                                     "observation kernel writes them in one go)")
+            start += width
     return KernelOffsets(layout.neighbour_start, layout.neighbour_size, at("slot_offset"), at("vehicle_id"),
-                         at("present"), layout.obstacle_start)
+                         at("present"), layout.obstacle_start, at("plan_heading"))
 
 
 class KernelObservations(ObservationBuilder):
@@ -352,8 +411,11 @@ class KernelObservations(ObservationBuilder):
             raise ValueError("KernelObservations: this configuration has no kernel")
         self._offsets = kernel_offsets(layout)
         self._flags = KernelFlags(self._navigating, self._body, bool(fused), layout.nearest,
-                                  layout.slot_offset, config.ranging_noise > 0.0)
+                                  layout.slot_offset, config.ranging_noise > 0.0, self._send_time,
+                                  bool(self._plan))
         self._no_noise = np.zeros((1, 1, 1), np.float32)
+        self._no_stale_own = np.zeros((1, 1, 1, 2), np.float32)
+        self._no_delta, self._no_fields = np.zeros((1, 1, 2)), np.zeros((1, 1, 1, 6))
         self._no_seen, self._no_centre = np.zeros((1, 1, 1), bool), np.zeros((1, 1, 1, 2))
         self._access = np.ascontiguousarray(access, dtype=np.float64)
         self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
@@ -377,14 +439,37 @@ class KernelObservations(ObservationBuilder):
             return False, self._no_seen, self._no_centre
         return True, self.sonar.seen, np.ascontiguousarray(self.sonar.centre)
 
+    def _plan_view(self, kin, channel, step: np.ndarray, delta: np.ndarray
+                   ) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
+        """With the plan through messages, the numpy path's reference evaluations
+        (:meth:`known_plan`, :meth:`broadcast_plan`): the own slot error rate x, y (B, N), slot velocity and
+        acceleration (B, N, 2) each vehicle knows, the rotation (B, N, 2) of its plan heading
+        and the broadcast plan (B, N, N-1, 6) of every neighbour block."""
+        svel, sacc, heading = self.known_plan(kin, channel, step, delta)
+        own = (kin.vx - svel[..., 0], kin.vy - svel[..., 1], svel, sacc)
+        fields = self.broadcast_plan(offdiag(channel.held))
+        turn = np.exp(1j * heading)
+        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in own), \
+            np.ascontiguousarray(turn).view(np.float64).reshape(turn.shape + (2,)), \
+            np.ascontiguousarray(fields, dtype=np.float64)
+
     def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
               episode: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
-        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop (``delta``
-        is not read: the kernel covers no layout with the plan through messages, :func:`supports`)."""
+        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop (with the
+        plan through messages, after the numpy reference evaluations of :meth:`_plan_view`)."""
         lay = self.layout
         b, n = kin.x.shape
         obs = np.empty((b, n, lay.size), np.float32)
         cols = tuple(np.ascontiguousarray(getattr(kin, f), dtype=np.float64) for f in _FIELDS)
+        svel, sacc = kin.svel, kin.sacc
+        dl, turn, fields = self._no_delta, self._no_delta, self._no_fields
+        if self._plan:
+            (evx, evy, svel, sacc), turn, fields = self._plan_view(kin, channel, step, delta)
+            cols = cols[:_EVX] + (evx, evy) + cols[_EVX + 2:]
+            dl = np.ascontiguousarray(delta, dtype=np.float64)
+        stale_own = self._no_stale_own
+        if self._send_time:
+            stale_own = channel.stale_own.view(np.float32).reshape(b, n, n, 2)
         f32 = np.float32
         nx = ny = self._no_noise
         if self.config.ranging_noise > 0.0:  # the numpy draws, one per held message and block
@@ -392,9 +477,10 @@ class KernelObservations(ObservationBuilder):
                                               self.config.ranging_noise)
             nx, ny = nx.astype(f32), ny.astype(f32)
         own_ex, own_ey = self._own_error(kin, drift)
-        _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(kin.svel, dtype=np.float64),
-               np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._pinning, channel.held,
+        _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(svel, dtype=np.float64),
+               np.ascontiguousarray(sacc, dtype=np.float64), drift, self._pinning, channel.held,
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
                int(channel.ring), self._obstacles, self.low, self.high, self._flags, self._cp,
-               self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory())
+               self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
+               stale_own, dl, turn, fields)
         return obs

@@ -1,0 +1,120 @@
+"""The numba observe and communicate stages on the v2 information structure, against numpy.
+
+The v2 scenarios read the plan through the leaders' messages (``plan_source="messages"``), range
+at the send time (``ranging_time="send"``) and draw a reference per episode; ``delay_range``
+draws a delay per episode. Each v2 scenario is rolled out on both backends from the same seeds
+with the predictor baseline acting on the observations (and random actions on top of it, so that
+the formation is also off its slots), with no delay, a constant 2 s delay and per-episode delays;
+observations, rewards, reward terms, the physical state, the held send steps, the receivers' own
+send-time positions and the episode metrics must agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from baselines import make_policy
+from uuv_env import kernels
+from uuv_env.core import Core
+from uuv_env.env import make_config
+from uuv_env.metrics import Metrics
+
+needs_numba = pytest.mark.skipif(not kernels.available(),
+                                 reason="numba does not import (a dependency: pip install 'numba>=0.60')")
+
+V2 = ("keep-v2", "reform-v2", "obstacle-v2", "obstacle-real-v2")
+#: delay options of the sweep: none, a constant 2 s, and a delay drawn per episode
+DELAYS = {"none": dict(delay="none"), "constant-2s": dict(delay="constant", delay_time=2.0),
+          "delay_range": dict(delay="constant", delay_range=(0.5, 3.0))}
+
+
+def _rollout(name: str, backend: str, steps: int, b: int = 2, scripted: bool = True,
+             **overrides) -> tuple[list, Core, bool]:
+    """The record of a rollout, its core, and whether a neighbour block read a message older
+    than the ring (the stale copies). ``scripted``: the predictor baseline plus small random
+    actions; else random actions only."""
+    core = Core(make_config(name, backend=backend, **overrides), num_envs=b)
+    obs = core.reset(seeds=[7, 8][:b])
+    policy = make_policy("predictor", core) if scripted else None
+    if policy is not None:
+        policy.reset(0)
+    rng = np.random.default_rng(3)
+    record, stale = [obs], False
+    for _ in range(steps):
+        act = rng.uniform(-1.2, 1.2, (b, core.n, 2)) if policy is None else \
+            np.asarray(policy.act_batch(obs), np.float64) + rng.uniform(-0.3, 0.3, (b, core.n, 2))
+        r = core.step(np.clip(act, -1.0, 1.0))
+        obs = r.obs
+        own = core.channel.stale_own
+        record += [r.obs, r.reward, *r.terms.values(), r.terminated, r.truncated,
+                   core.state.phys.copy(), core.channel.held.copy(),
+                   *(() if own is None else (own.copy(),)),
+                   *(np.array(getattr(core.state.metrics, f.name)) for f in dataclasses.fields(Metrics))]
+        stale |= bool((core.channel.held <= core.state.step[:, None, None] - core.ring).any())
+        if r.terminated.any() or r.truncated.any():
+            break
+    return record, core, stale
+
+
+def _assert_same(name: str, steps: int, scripted: bool = True, **overrides) -> tuple[Core, bool]:
+    want, _, _ = _rollout(name, "numpy", steps, scripted=scripted, **overrides)
+    got, core, stale = _rollout(name, "numba", steps, scripted=scripted, **overrides)
+    assert len(want) == len(got)
+    for k, (a, c) in enumerate(zip(want, got)):
+        assert a.dtype == c.dtype and a.shape == c.shape, k
+        assert np.array_equal(np.ascontiguousarray(a).view(np.uint8),
+                              np.ascontiguousarray(c).view(np.uint8)), f"{name} {overrides}: entry {k}"
+    return core, stale
+
+
+@needs_numba
+@pytest.mark.parametrize("delay", list(DELAYS))
+@pytest.mark.parametrize("name", V2)
+def test_v2_rollouts_are_bit_identical(name, delay):
+    core, _ = _assert_same(name, steps=60, **DELAYS[delay])
+    assert core.stage_backends["observe"] == core.stage_backends["communicate"] == "numba"
+
+
+@needs_numba
+def test_keep_v2_runs_observe_and_communicate_on_numba():
+    """The default configuration (``make_config()`` is keep-v2) runs every stage on the kernels."""
+    cfg = make_config(backend="numba")
+    assert cfg.scenario == "keep-v2"
+    assert set(kernels.plan(cfg).values()) == {"numba"}
+    assert set(Core(make_config()).stage_backends.values()) == {"numba"}
+
+
+@needs_numba
+def test_messages_older_than_the_ring_are_read_the_same():
+    """Heavy loss and a long delay: held messages outlive the ring, so the neighbour blocks and
+    the send-time ranging read the stale copies (``stale`` and ``stale_own``)."""
+    _, stale = _assert_same("keep-v2", steps=120, delay="constant", delay_time=1.0, packet_loss=0.7)
+    assert stale
+
+
+#: v2 options beyond the scenarios, with random actions: each run on keep-v2 (or keep-v1 for
+#: send-time ranging alone)
+OPTIONS = [("keep-v2", dict(obs_frame="world")), ("keep-v2", dict(obs_slot_offset=False)),
+           ("keep-v2", dict(ranging_noise=0.0, nav_drift=0.0)),
+           ("keep-v2", dict(topology="range", comm_range=12.0)),
+           ("keep-v1", dict(ranging_time="send", max_neighbours=4)),
+           ("keep-v1", dict(ranging_time="send", obs_frame="world", delay="constant", delay_range=(0.2, 2.0))),
+           # the plan through messages with max_neighbours keeps the numpy observe stage
+           ("keep-v2", dict(max_neighbours=4))]
+
+
+def _case_id(case: tuple[str, dict]) -> str:
+    return ",".join([case[0], *(f"{k}={v}" for k, v in case[1].items())])
+
+
+@needs_numba
+@pytest.mark.parametrize("case", OPTIONS, ids=_case_id)
+def test_v2_option_sweep_is_bit_identical(case):
+    name, options = case
+    core, _ = _assert_same(name, steps=40, scripted=False, **options)
+    nearest_plan = core.config.plan_source == "messages" and core.config.max_neighbours is not None
+    assert core.stage_backends["observe"] == ("numpy" if nearest_plan else "numba")
+    assert core.stage_backends["communicate"] == "numba"
