@@ -80,17 +80,19 @@ def neighbour_plan(references, held: np.ndarray, sender_leader: np.ndarray, peri
                    ) -> np.ndarray:
     """The broadcast reference state (B, N, k, 6), world frame, of each neighbour block: cos and
     sin of the plan heading, speed, turn rate, tangential acceleration and the valid flag, at the
-    block's send step ``held`` (B, N, k); zeros where ``sender_leader`` (B, N, k) is False."""
+    block's send step ``held`` (B, N, k); zeros where ``sender_leader`` (B, N, k) is False. The
+    reference is evaluated at the leaders' blocks only (each sample is elementwise in its
+    environment and time, so the others would be computed only to be zeroed)."""
     b, n, k = held.shape
-    envs = np.repeat(np.arange(b), n * k)
-    t = held.reshape(-1) * period
+    lead = np.broadcast_to(sender_leader, held.shape).reshape(-1)
+    at = np.flatnonzero(lead)
+    envs = at // (n * k)
+    t = held.reshape(-1)[at] * period
     sample = references.at(envs, t)
-    out = np.empty((b * n * k, 6))
-    out[:, 0], out[:, 1] = np.cos(sample.heading), np.sin(sample.heading)
-    out[:, 2] = np.hypot(sample.velocity[:, 0], sample.velocity[:, 1])
-    out[:, 3] = sample.omega
-    out[:, 4] = 0.0 if sample.speed_rate is None else sample.speed_rate  # None: constant speed
-    out[:, 5] = 1.0
-    out = out.reshape(b, n, k, 6)
-    out[~sender_leader] = 0.0
-    return out
+    out = np.zeros((b * n * k, 6))
+    out[at, 0], out[at, 1] = np.cos(sample.heading), np.sin(sample.heading)
+    out[at, 2] = np.hypot(sample.velocity[:, 0], sample.velocity[:, 1])
+    out[at, 3] = sample.omega
+    out[at, 4] = 0.0 if sample.speed_rate is None else sample.speed_rate  # None: constant speed
+    out[at, 5] = 1.0
+    return out.reshape(b, n, k, 6)
