@@ -102,6 +102,8 @@ OPTIONS = [("keep-v2", dict(obs_frame="world")), ("keep-v2", dict(obs_slot_offse
            ("keep-v2", dict(topology="range", comm_range=12.0)),
            ("keep-v1", dict(ranging_time="send", max_neighbours=4)),
            ("keep-v1", dict(ranging_time="send", obs_frame="world", delay="constant", delay_range=(0.2, 2.0))),
+           # the plan through messages from a fixed reference (no bank): numpy evaluates it
+           ("keep-v1", dict(plan_source="messages", ranging_time="send")),
            # the plan through messages with max_neighbours keeps the numpy observe stage
            ("keep-v2", dict(max_neighbours=4))]
 
@@ -118,3 +120,45 @@ def test_v2_option_sweep_is_bit_identical(case):
     nearest_plan = core.config.plan_source == "messages" and core.config.max_neighbours is not None
     assert core.stage_backends["observe"] == ("numpy" if nearest_plan else "numba")
     assert core.stage_backends["communicate"] == "numba"
+
+
+@needs_numba
+def test_the_bank_read_in_the_kernels_is_the_numpy_plan_view():
+    """Catches a kernel evaluation of the reference bank that differs from numpy's in a bit,
+    at send steps inside the table and past its end (the path goes straight on there)."""
+    from uuv_env.kernels.plan_bank import broadcast_at, known_plan
+    from uuv_env.plan_view import freshest_leader_steps, neighbour_plan, own_plan
+
+    core = Core(make_config("keep-v2", backend="numpy"), num_envs=5)
+    core.reset(seeds=list(range(5)))
+    refs, period, n = core.references, core.config.control_period, core.n
+    rng = np.random.default_rng(1)
+    held = rng.integers(0, refs.steps + 50, (5, n, n)).astype(np.int32)
+    step = held.max(axis=(1, 2)).astype(np.int32)
+    leaders, access = core.pinning > 0, core.access.astype(np.float64)
+    delta = rng.normal(0.0, 8.0, (5, n, 2))
+    now = rng.normal(size=(4, 5, n, 2))
+    vx, vy = rng.normal(size=(5, n)), rng.normal(size=(5, n))
+    out = [np.empty((5, n, 2)), np.empty((5, n, 2)), np.empty((5, n)), np.empty((5, n)), np.empty((5, n))]
+    known_plan(held, core.pinning.astype(np.float64), access, step, refs.table, period, refs.steps,
+               delta, now[0], now[1], vx, vy, *out)
+    svel, sacc, heading = own_plan(refs, freshest_leader_steps(held, leaders, access, step), delta, period)
+    with_ref = access[None, :, None] > 0
+    svel, sacc = np.where(with_ref, now[0], svel), np.where(with_ref, now[1], sacc)
+    for got, want in zip(out, (svel, sacc, vx - svel[..., 0], vy - svel[..., 1], heading)):
+        assert np.array_equal(got.view(np.uint8), want.view(np.uint8))
+    fields = neighbour_plan(refs, held, np.ones(held.shape, bool), period)
+    pf = np.empty(6)
+    for b, i, j in zip(*(rng.integers(0, s, 200) for s in held.shape)):
+        broadcast_at(refs.table, b, held[b, i, j], period, refs.steps, pf)
+        assert np.array_equal(pf.view(np.uint8), fields[b, i, j].view(np.uint8)), (b, i, j)
+
+
+@needs_numba
+def test_the_plan_fields_offset_is_the_layouts():
+    from uuv_env.kernels.observe import kernel_offsets
+    from uuv_env.observations import ObservationLayout
+
+    lay = ObservationLayout(9, 0, slot_offset=True, plan=True)
+    assert kernel_offsets(lay).plan == lay.neighbour["plan_heading"].start
+    assert kernel_offsets(ObservationLayout(9, 0)).plan == -1

@@ -21,8 +21,8 @@ same order:
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
   reference access, navigation drift, ranging noise, ``max_neighbours``, ``obs_slot_offset``,
   charted obstacles, the sonar's obstacle blocks, send-time ranging, the plan through messages
-  with the plan's reference evaluations kept numpy; its memory update stays numpy; the plan
-  through messages with ``max_neighbours`` keeps the numpy stage).
+  read from the reference bank by :mod:`uuv_env.kernels.plan_bank`; the sonar's memory update
+  stays numpy; the plan through messages with ``max_neighbours`` keeps the numpy stage).
 
 A configuration outside a kernel's cover runs that stage on numpy; :func:`plan` says which
 stage runs where, :func:`build_stages` builds the stage objects accordingly (the core names no

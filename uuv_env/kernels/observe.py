@@ -6,8 +6,9 @@ reference access, rotated into the body frame), the neighbour blocks read straig
 channel's ring or its stale copies (every delay model and topology, the full layout and the
 ``max_neighbours`` selection of the nearest linked senders), the design's ``slot_offset``, the
 charted obstacles, v2's send-time ranging (``ranging_time="send"``) and plan through messages
-(``plan_source="messages"``: the plan each vehicle knows and each leader's broadcast are
-evaluated by :mod:`uuv_env.plan_view`, numpy, and rotated and written in the loop) and the clip
+(``plan_source="messages"``: the plan each vehicle knows and each leader's broadcast read from
+the reference bank by :mod:`uuv_env.kernels.plan_bank`, or from a fixed reference by
+:mod:`uuv_env.plan_view`, numpy, and rotated and written in the loop) and the clip
 to the published bounds. It performs the numpy path's float32 and float64 operations in the
 same order, with numpy's complex-multiply rounding found by :mod:`uuv_env.kernels.probe`, so
 the observations are bit-identical to the numpy path's.
@@ -19,45 +20,31 @@ the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) befor
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from .. import navigation
-from ..channel import MESSAGE_FIELDS, MESSAGE_VECTORS, MESSAGE_WIDTH, message_pair
 from ..comms import offdiag
-from ..observations import NEIGHBOUR_FROM_MESSAGE, OWN_ROTATED, ObservationBuilder, ObservationLayout
+from ..manoeuvres import ReferenceBank
+from ..observations import ObservationBuilder
 from ._complex import cmul
 from ._jit import inline, jit
+from .observe_layout import (_AGE, _BODY_VELOCITY, _FROM_MESSAGE, _HEADING, _LINK, _MSG_FLOATS,
+                             _MSG_ROTATED_START, _MSG_ROTATED_STOP, _MSG_VX, _MSG_VY, _MSG_X, _MSG_Y,
+                             _OB_POSITION, _OB_PRESENT, _OB_RADIUS, _OB_SIZE, _PINNED, _SLOT_ACCELERATION,
+                             _SLOT_ERROR, _SLOT_ERROR_RATE, _SLOT_VELOCITY, KernelFlags, KernelOffsets,
+                             kernel_offsets)
+from .plan_bank import broadcast_at, known_plan
 
 __all__ = ["KernelObservations", "KernelOffsets", "kernel_offsets", "supports"]
 
 _F32_INF = np.float32(np.inf)
 
-# Offsets that no configuration changes, taken from the numpy modules that define them (numba
-# compiles a global as a constant; the kernels' cache key covers the values, uuv_env/kernels/_jit.py).
-_OWN = ObservationLayout(2, 0).own
-_HEADING, _SLOT_ERROR, _SLOT_ERROR_RATE = (_OWN[f].start for f in ("heading", "slot_error", "slot_error_rate"))
-_SLOT_VELOCITY, _SLOT_ACCELERATION = _OWN["slot_velocity"].start, _OWN["slot_acceleration"].start
-_BODY_VELOCITY, _PINNED = _OWN["body_velocity"].start, _OWN["pinned"].start
-#: message fields (float index into a held message, uuv_env.channel.MESSAGE_FIELDS)
-_MSG_X, _MSG_Y, _MSG_VX, _MSG_VY = (MESSAGE_FIELDS.index(f) for f in ("x", "y", "vx", "vy"))
-_MSG_FLOATS = 2 * MESSAGE_WIDTH
-#: the complex entries of a message rotated into the receiver's body frame
-_ROTATED = message_pair(MESSAGE_VECTORS[0][0], MESSAGE_VECTORS[-1][1])
-_MSG_ROTATED_START, _MSG_ROTATED_STOP = _ROTATED.start, _ROTATED.stop
-_NEIGHBOUR = ObservationLayout(2, 0).neighbour  # the fields every neighbour block starts with
-_FROM_MESSAGE, _AGE, _LINK = (_NEIGHBOUR[f].start for f in (NEIGHBOUR_FROM_MESSAGE[0][0], "age", "link"))
-_OBSTACLE = ObservationLayout(2, 1).obstacle
-_OB_SIZE = ObservationLayout(2, 1).obstacle_size
-_OB_POSITION, _OB_RADIUS, _OB_PRESENT = (_OBSTACLE[f].start for f in ("rel_position", "radius", "present"))
 
 
 def supports(config) -> bool:
     """Whether the kernel covers ``config``: every observation option of v0, v1 and v2 but the
-    plan through messages together with ``max_neighbours`` (that pair runs on numpy). With the
-    plan through messages the reference is evaluated by numpy (:mod:`uuv_env.plan_view`: the
-    plan each vehicle knows and what each leader broadcast) and handed to the kernel."""
+    plan through messages together with ``max_neighbours`` (that pair runs on numpy)."""
     return config.plan_source == "current" or config.max_neighbours is None
 
 
@@ -168,7 +155,7 @@ def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, 
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
            obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre,
-           stale_own, delta, turn, plan_fields):
+           stale_own, delta, turn, plan_fields, table, period, steps):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N)); ``lay``: where each
     field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
@@ -179,8 +166,10 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     the send step (the ring, or ``stale_own`` (B, N, N, 2) when older). With ``plan`` (the plan
     through messages) the design offset is ``delta`` (B, N, 2) rotated by each receiver's plan
     heading ``turn`` (B, N, 2: cos, sin as numpy's ``exp(1j h)``), and ``plan_fields``
-    (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame."""
-    navigating, body, fused, nearest, with_offset, ranging, send_time, plan = flags
+    (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame; with ``bank``
+    the broadcast plan is evaluated here from the reference bank's ``table`` (``period``,
+    ``steps``: its grid, :mod:`uuv_env.kernels.plan_bank`) and ``plan_fields`` is not read."""
+    navigating, body, fused, nearest, with_offset, ranging, send_time, plan, bank = flags
     nb_start, nb_size, offset_at, id_at, present_at, ob_start, plan_at = lay
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
     near_d2 = np.empty(max(k, 1), np.float32)
@@ -194,6 +183,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     width = obs.shape[2]
     flat = obs.reshape(-1)
     msg = np.empty(m2, np.float32)
+    pf = np.zeros(6)
     for b in range(nbv):
         for i in range(n):
             _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, pinning, body, fused)
@@ -266,7 +256,13 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     flat[base + o] = _clip(np.float32(ore), low[o], high[o])
                     flat[base + o + 1] = _clip(np.float32(oim), low[o + 1], high[o + 1])
                 if plan:  # the plan the sender broadcast (zeros unless a leader)
-                    hre, him = plan_fields[b, i, q, 0], plan_fields[b, i, q, 1]
+                    if not bank:
+                        pf[:] = plan_fields[b, i, q, :]
+                    elif pinning[j] > 0:
+                        broadcast_at(table, b, h, period, steps, pf)
+                    else:
+                        pf[:] = 0.0
+                    hre, him = pf[0], pf[1]
                     if body:
                         hre, him = _as_complex(hre, him, fused)
                         hre, him = cmul(hre, him, kc[b, i], -ks[b, i], fused)
@@ -274,8 +270,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     flat[base + o] = _clip(np.float32(hre), low[o], high[o])
                     flat[base + o + 1] = _clip(np.float32(him), low[o + 1], high[o + 1])
                     for f in range(2, 6):
-                        flat[base + o + f] = _clip(np.float32(plan_fields[b, i, q, f]), low[o + f],
-                                                   high[o + f])
+                        flat[base + o + f] = _clip(np.float32(pf[f]), low[o + f], high[o + f])
                 if nearest:
                     o = at + id_at
                     flat[base + o] = _clip(np.float32(j / (n - 1)), low[o], high[o])
@@ -329,72 +324,6 @@ _FIELDS = ("x", "u", "v", "r", "c", "s", "vx", "vy", "y", "ex", "ey", "evx", "ev
 _EVX = _FIELDS.index("evx")  # evx, evy: replaced by the plan's with the plan through messages
 
 
-class KernelOffsets(NamedTuple):
-    """The offsets of the observation vector that depend on the configuration, taken from its
-    :class:`uuv_env.observations.ObservationLayout` when the stage is built and handed to the
-    kernel as an argument (:func:`kernel_offsets`): where the neighbour and obstacle blocks
-    start, the neighbour block's size, and the start inside a neighbour block of the optional
-    fields (-1: the layout has no such field). The offsets that no configuration changes are
-    module constants taken from :mod:`uuv_env.observations` and :mod:`uuv_env.channel`."""
-
-    nb_start: int
-    nb_size: int
-    slot_offset: int
-    vehicle_id: int
-    present: int
-    ob_start: int
-    plan: int
-
-
-class KernelFlags(NamedTuple):
-    """The options ``_build`` branches on."""
-
-    navigating: bool
-    body: bool
-    fused: bool
-    nearest: bool
-    slot_offset: bool
-    ranging: bool
-    send_time: bool
-    plan: bool
-
-
-#: the own fields the kernel writes, with their widths (checked against the layout)
-_OWN_WIDTHS = {"heading": 2, "slot_error": 2, "slot_error_rate": 2, "slot_velocity": 2,
-               "slot_acceleration": 2, "body_velocity": 3, "pinned": 1}
-#: the plan fields of a neighbour block, in order, with their widths (``plan_source="messages"``)
-_PLAN_WIDTHS = {"plan_heading": 2, "plan_speed": 1, "plan_turn_rate": 1, "plan_accel": 1, "plan_valid": 1}
-#: the own fields the kernel rotates into the body frame (``_own``)
-_OWN_ROTATED = ("slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration")
-
-
-def kernel_offsets(layout) -> KernelOffsets:
-    """The :class:`KernelOffsets` of an :class:`uuv_env.observations.ObservationLayout`; raises
-    ``AssertionError`` if its blocks are not those the kernel writes."""
-    own, nb = layout.own, layout.neighbour
-    widths = {name: sl.stop - sl.start for name, sl in own.items()}
-    if own != _OWN or widths != _OWN_WIDTHS or tuple(OWN_ROTATED) != _OWN_ROTATED:
-        raise AssertionError(f"own block {widths} (rotated {OWN_ROTATED}): the observation kernel "
-                             f"writes {_OWN_WIDTHS} (rotated {_OWN_ROTATED})")
-    if any(nb[name] != sl for name, sl in _NEIGHBOUR.items()) or layout.obstacle != _OBSTACLE:
-        raise AssertionError("the neighbour or obstacle block does not start with the fields the "
-                             "observation kernel writes")
-    first, last = NEIGHBOUR_FROM_MESSAGE[0][0], NEIGHBOUR_FROM_MESSAGE[-1][0]
-    if nb[last].stop - nb[first].start != _MSG_FLOATS:
-        raise AssertionError("the neighbour block must copy the whole message (the kernel copies "
-                             f"{_MSG_FLOATS} floats)")
-
-    def at(name):
-        return nb[name].start if name in nb else -1
-    if layout.plan:
-        start = nb["plan_heading"].start
-        for name, width in _PLAN_WIDTHS.items():
-            if nb.get(name) != slice(start, start + width):
-                raise AssertionError(f"the plan fields must be adjacent, as {_PLAN_WIDTHS} (the "
-                                     "observation kernel writes them in one go)")
-            start += width
-    return KernelOffsets(layout.neighbour_start, layout.neighbour_size, at("slot_offset"), at("vehicle_id"),
-                         at("present"), layout.obstacle_start, at("plan_heading"))
 
 
 class KernelObservations(ObservationBuilder):
@@ -412,10 +341,11 @@ class KernelObservations(ObservationBuilder):
         self._offsets = kernel_offsets(layout)
         self._flags = KernelFlags(self._navigating, self._body, bool(fused), layout.nearest,
                                   layout.slot_offset, config.ranging_noise > 0.0, self._send_time,
-                                  bool(self._plan))
+                                  bool(self._plan), False)
         self._no_noise = np.zeros((1, 1, 1), np.float32)
         self._no_stale_own = np.zeros((1, 1, 1, 2), np.float32)
         self._no_delta, self._no_fields = np.zeros((1, 1, 2)), np.zeros((1, 1, 1, 6))
+        self._no_table = np.zeros((1, 2, 5))
         self._no_seen, self._no_centre = np.zeros((1, 1, 1), bool), np.zeros((1, 1, 1, 2))
         self._access = np.ascontiguousarray(access, dtype=np.float64)
         self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
@@ -440,18 +370,35 @@ class KernelObservations(ObservationBuilder):
         return True, self.sonar.seen, np.ascontiguousarray(self.sonar.centre)
 
     def _plan_view(self, kin, channel, step: np.ndarray, delta: np.ndarray
-                   ) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
-        """With the plan through messages, the numpy path's reference evaluations
-        (:meth:`known_plan`, :meth:`broadcast_plan`): the own slot error rate x, y (B, N), slot velocity and
-        acceleration (B, N, 2) each vehicle knows, the rotation (B, N, 2) of its plan heading
-        and the broadcast plan (B, N, N-1, 6) of every neighbour block."""
-        svel, sacc, heading = self.known_plan(kin, channel, step, delta)
-        own = (kin.vx - svel[..., 0], kin.vy - svel[..., 1], svel, sacc)
-        fields = self.broadcast_plan(offdiag(channel.held))
+                   ) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray, bool]:
+        """With the plan through messages: the own slot error rate x, y (B, N), slot velocity
+        and acceleration (B, N, 2) each vehicle knows, the rotation (B, N, 2) of its plan
+        heading, the broadcast plan (B, N, N-1, 6) of every neighbour block and whether the
+        kernel reads it from the reference bank itself (then the broadcast plan is a
+        placeholder). A reference bank is evaluated by :func:`uuv_env.kernels.plan_bank.known_plan`,
+        another reference by the numpy path's :meth:`known_plan` and :meth:`broadcast_plan`."""
+        refs = self.references
+        bank = isinstance(refs, ReferenceBank)
+        if bank:
+            b, n = kin.x.shape
+            svel, sacc, heading = np.empty((b, n, 2)), np.empty((b, n, 2)), np.empty((b, n))
+            evx, evy = np.empty((b, n)), np.empty((b, n))
+            now = self._contiguous(delta, kin.svel, kin.sacc, kin.vx, kin.vy)
+            known_plan(channel.held, self._pinning, self._access, step, refs.table, float(refs.period),
+                       int(refs.steps), *now, svel, sacc, evx, evy, heading)
+            own, fields = (evx, evy, svel, sacc), self._no_fields
+        else:
+            svel, sacc, heading = self.known_plan(kin, channel, step, delta)
+            own = (kin.vx - svel[..., 0], kin.vy - svel[..., 1], svel, sacc)
+            fields = np.ascontiguousarray(self.broadcast_plan(offdiag(channel.held)))
         turn = np.exp(1j * heading)
-        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in own), \
-            np.ascontiguousarray(turn).view(np.float64).reshape(turn.shape + (2,)), \
-            np.ascontiguousarray(fields, dtype=np.float64)
+        return self._contiguous(*own), np.ascontiguousarray(turn).view(np.float64).reshape(turn.shape + (2,)), \
+            fields, bank
+
+    @staticmethod
+    def _contiguous(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Each array as a C-contiguous float64 array (the kernels' layout)."""
+        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in arrays)
 
     def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
               episode: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
@@ -462,9 +409,13 @@ class KernelObservations(ObservationBuilder):
         obs = np.empty((b, n, lay.size), np.float32)
         cols = tuple(np.ascontiguousarray(getattr(kin, f), dtype=np.float64) for f in _FIELDS)
         svel, sacc = kin.svel, kin.sacc
-        dl, turn, fields = self._no_delta, self._no_delta, self._no_fields
+        dl, turn, fields, bank = self._no_delta, self._no_delta, self._no_fields, False
+        table, period, steps = self._no_table, 1.0, 0
         if self._plan:
-            (evx, evy, svel, sacc), turn, fields = self._plan_view(kin, channel, step, delta)
+            (evx, evy, svel, sacc), turn, fields, bank = self._plan_view(kin, channel, step, delta)
+            if bank:
+                table = self.references.table
+                period, steps = float(self.references.period), int(self.references.steps)
             cols = cols[:_EVX] + (evx, evy) + cols[_EVX + 2:]
             dl = np.ascontiguousarray(delta, dtype=np.float64)
         stale_own = self._no_stale_own
@@ -480,7 +431,7 @@ class KernelObservations(ObservationBuilder):
         _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(svel, dtype=np.float64),
                np.ascontiguousarray(sacc, dtype=np.float64), drift, self._pinning, channel.held,
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
-               int(channel.ring), self._obstacles, self.low, self.high, self._flags, self._cp,
-               self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
-               stale_own, dl, turn, fields)
+               int(channel.ring), self._obstacles, self.low, self.high, self._flags._replace(bank=bank),
+               self._cp, self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
+               stale_own, dl, turn, fields, table, period, steps)
         return obs
