@@ -162,3 +162,19 @@ def test_the_plan_fields_offset_is_the_layouts():
     lay = ObservationLayout(9, 0, slot_offset=True, plan=True)
     assert kernel_offsets(lay).plan == lay.neighbour["plan_heading"].start
     assert kernel_offsets(ObservationLayout(9, 0)).plan == -1
+
+
+@needs_numba
+@pytest.mark.parametrize("draws", [True, False])
+def test_the_ranging_noise_is_the_same_drawn_in_the_kernel_or_by_numpy(monkeypatch, draws):
+    """Both ways of the ranging noise (the kernel's own draws where numpy's ``log1p`` is the C
+    library's, else the numpy function's) give the numpy path's observations."""
+    from uuv_env.kernels import probe
+
+    if draws and not probe.log1p_matches():
+        pytest.skip("numpy's log1p is not the C library's on this machine")
+    monkeypatch.setattr(probe, "log1p_matches", lambda: draws)
+    core, _ = _assert_same("keep-v2", steps=30, scripted=False, ranging_noise=0.5, max_neighbours=None)
+    assert core.observations._flags.draw == draws
+    core, _ = _assert_same("keep-v1", steps=30, scripted=False, ranging_noise=0.5, max_neighbours=3)
+    assert core.observations._flags.draw == draws

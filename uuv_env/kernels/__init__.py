@@ -19,7 +19,8 @@ same order:
 - ``score``: the episode metrics, :func:`uuv_env.kernels.metrics.update_metrics` (the reward
   terms that read them stay numpy);
 - ``observe``: :class:`uuv_env.kernels.observe.KernelObservations` (both frames, pinned
-  reference access, navigation drift, ranging noise, ``max_neighbours``, ``obs_slot_offset``,
+  reference access, navigation drift, ranging noise (drawn in the loop where numpy's ``log1p``
+  is the C library's), ``max_neighbours``, ``obs_slot_offset``,
   charted obstacles, the sonar's obstacle blocks, send-time ranging, the plan through messages
   read from the reference bank by :mod:`uuv_env.kernels.plan_bank`; the sonar's memory update
   stays numpy; the plan through messages with ``max_neighbours`` keeps the numpy stage).
@@ -154,9 +155,10 @@ def build_stages(config, num_envs: int, obstacles) -> Stages:
     link = max(1.0, float(channel.static_adjacency.max()))
     if "observe" in fast:
         from .observe import KernelObservations
-        from .probe import complex_rounding
+        from .probe import complex_rounding, log1p_matches
 
-        observations = KernelObservations(*args, link=link, fused=complex_rounding() == "fused")
+        observations = KernelObservations(*args, link=link, fused=complex_rounding() == "fused",
+                                          draws=log1p_matches())
     else:
         observations = ObservationBuilder(*args, link=link)
     return Stages(plant, channel, observations, kinematics, metrics, backends)

@@ -1,5 +1,5 @@
 """Complex multiplication on (re, im) pairs, rounded like numpy, and the C library's ``cos``,
-``sin``, ``hypot`` as the kernels call them (:mod:`uuv_env.kernels.probe`)."""
+``sin``, ``hypot`` and ``log1p`` as the kernels call them (:mod:`uuv_env.kernels.probe`)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 
 from ._jit import fma, inline, jit
 
-__all__ = ["cmul", "cmul_arrays", "libm_arrays"]
+__all__ = ["cmul", "cmul_arrays", "libm_arrays", "log1p_array"]
 
 
 @inline
@@ -45,3 +45,16 @@ def libm_arrays(x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, n
     c, s, h = np.empty_like(x), np.empty_like(x), np.empty_like(x)
     _libm_loop(x, y, c, s, h)
     return c, s, h
+
+
+@jit
+def _log1p_loop(x, out):
+    for k in range(x.size):
+        out[k] = math.log1p(x[k])
+
+
+def log1p_array(x: np.ndarray) -> np.ndarray:
+    """``log1p(x)`` as the kernels compute it (for the probe)."""
+    out = np.empty_like(x)
+    _log1p_loop(x, out)
+    return out

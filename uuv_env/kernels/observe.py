@@ -12,8 +12,9 @@ the reference bank by :mod:`uuv_env.kernels.plan_bank`, or from a fixed referenc
 to the published bounds. It performs the numpy path's float32 and float64 operations in the
 same order, with numpy's complex-multiply rounding found by :mod:`uuv_env.kernels.probe`, so
 the observations are bit-identical to the numpy path's.
-The ranging noise is drawn by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair
-and added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
+The ranging noise is drawn in the loop (:mod:`uuv_env.kernels.noise`) where numpy's ``log1p``
+is the C library's, else by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair and
+added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
 the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) before ``build``.
 """
 
@@ -34,6 +35,7 @@ from .observe_layout import (_AGE, _BODY_VELOCITY, _FROM_MESSAGE, _HEADING, _LIN
                              _OB_POSITION, _OB_PRESENT, _OB_RADIUS, _OB_SIZE, _PINNED, _SLOT_ACCELERATION,
                              _SLOT_ERROR, _SLOT_ERROR_RATE, _SLOT_VELOCITY, KernelFlags, KernelOffsets,
                              kernel_offsets)
+from .noise import ranging_draw
 from .plan_bank import broadcast_at, known_plan
 
 __all__ = ["KernelObservations", "KernelOffsets", "kernel_offsets", "supports"]
@@ -155,11 +157,12 @@ def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, 
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
            obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre,
-           stale_own, delta, turn, plan_fields, table, period, steps):
+           stale_own, delta, turn, plan_fields, table, period, steps, comm_key, episode, sigma):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N)); ``lay``: where each
     field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
-    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block;
+    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block
+    (with ``draw`` drawn here instead from ``comm_key``, ``episode`` (B,) and ``sigma``);
     ``sonar``: the obstacle blocks come from the sonar's memory ``seen`` (B, N, K) and ``centre``
     (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them. With ``send_time``
     (``ranging_time="send"``) the position is taken relative to the receiver's own broadcast of
@@ -169,7 +172,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame; with ``bank``
     the broadcast plan is evaluated here from the reference bank's ``table`` (``period``,
     ``steps``: its grid, :mod:`uuv_env.kernels.plan_bank`) and ``plan_fields`` is not read."""
-    navigating, body, fused, nearest, with_offset, ranging, send_time, plan, bank = flags
+    navigating, body, fused, nearest, with_offset, ranging, send_time, plan, bank, draw = flags
     nb_start, nb_size, offset_at, id_at, present_at, ob_start, plan_at = lay
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
     near_d2 = np.empty(max(k, 1), np.float32)
@@ -226,8 +229,12 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                 msg[_MSG_VY] -= vy32
                 if ranging:
                     blk = j if j < i else j - 1
-                    msg[_MSG_X] += noise_x[b, i, blk]
-                    msg[_MSG_Y] += noise_y[b, i, blk]
+                    if draw:  # the numpy function's draw, here (uuv_env/kernels/noise.py)
+                        nx, ny = ranging_draw(comm_key[b], episode[b], h, i * (n - 1) + blk, sigma)
+                    else:
+                        nx, ny = noise_x[b, i, blk], noise_y[b, i, blk]
+                    msg[_MSG_X] += nx
+                    msg[_MSG_Y] += ny
                 if body:
                     for p in range(_MSG_ROTATED_START, _MSG_ROTATED_STOP):
                         msg[2 * p], msg[2 * p + 1] = cmul(msg[2 * p], msg[2 * p + 1], c32, ms32, fused)
@@ -329,19 +336,21 @@ _EVX = _FIELDS.index("evx")  # evx, evy: replaced by the plan's with the plan th
 class KernelObservations(ObservationBuilder):
     """:class:`uuv_env.observations.ObservationBuilder` whose ``build`` is one fused loop.
 
-    Args: those of :class:`uuv_env.observations.ObservationBuilder`, and ``fused``: numpy's
-    complex-multiply rounding on this machine (:func:`uuv_env.kernels.probe.complex_rounding`).
+    Args: those of :class:`uuv_env.observations.ObservationBuilder`, ``fused``: numpy's
+    complex-multiply rounding on this machine (:func:`uuv_env.kernels.probe.complex_rounding`),
+    and ``draws``: the kernel draws the ranging noise itself (:mod:`uuv_env.kernels.noise`;
+    where :func:`uuv_env.kernels.probe.log1p_matches`), else it adds the numpy function's.
     """
 
     def __init__(self, layout, config, num_envs, obstacles, pinning, access, link=1.0,
-                 fused: bool = True) -> None:
+                 fused: bool = True, draws: bool = False) -> None:
         super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
         if not supports(config):
             raise ValueError("KernelObservations: this configuration has no kernel")
         self._offsets = kernel_offsets(layout)
         self._flags = KernelFlags(self._navigating, self._body, bool(fused), layout.nearest,
                                   layout.slot_offset, config.ranging_noise > 0.0, self._send_time,
-                                  bool(self._plan), False)
+                                  bool(self._plan), False, bool(draws))
         self._no_noise = np.zeros((1, 1, 1), np.float32)
         self._no_stale_own = np.zeros((1, 1, 1, 2), np.float32)
         self._no_delta, self._no_fields = np.zeros((1, 1, 2)), np.zeros((1, 1, 1, 6))
@@ -423,7 +432,7 @@ class KernelObservations(ObservationBuilder):
             stale_own = channel.stale_own.view(np.float32).reshape(b, n, n, 2)
         f32 = np.float32
         nx = ny = self._no_noise
-        if self.config.ranging_noise > 0.0:  # the numpy draws, one per held message and block
+        if self.config.ranging_noise > 0.0 and not self._flags.draw:  # the numpy draws
             nx, ny = navigation.ranging_noise(comm_key, episode, offdiag(channel.held),
                                               self.config.ranging_noise)
             nx, ny = nx.astype(f32), ny.astype(f32)
@@ -433,5 +442,6 @@ class KernelObservations(ObservationBuilder):
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
                int(channel.ring), self._obstacles, self.low, self.high, self._flags._replace(bank=bank),
                self._cp, self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
-               stale_own, dl, turn, fields, table, period, steps)
+               stale_own, dl, turn, fields, table, period, steps, comm_key, episode,
+               float(self.config.ranging_noise))
         return obs

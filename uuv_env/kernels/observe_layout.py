@@ -60,6 +60,7 @@ class KernelFlags(NamedTuple):
     send_time: bool
     plan: bool
     bank: bool
+    draw: bool
 
 
 #: the own fields the kernel writes, with their widths (checked against the layout)

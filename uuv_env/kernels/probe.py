@@ -6,7 +6,8 @@ multiply-adds (x86-64 with AVX2/AVX-512, for example), ``re = fma(ar, br, -(ai b
 The observation kernel reproduces either, chosen here by multiplying a fixed set of numbers with
 numpy and comparing bit for bit. If neither formula reproduces numpy, :func:`complex_rounding`
 returns None and the observation stage keeps its numpy implementation. :func:`libm_matches`
-checks the same for ``cos``, ``sin`` and ``hypot``.
+checks the same for ``cos``, ``sin`` and ``hypot``, :func:`log1p_matches` for ``log1p`` (the
+Box-Muller draws of the ranging noise).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from functools import cache
 
 import numpy as np
 
-__all__ = ["complex_rounding", "libm_matches"]
+__all__ = ["complex_rounding", "libm_matches", "log1p_matches"]
 
 
 def _samples(dtype) -> tuple[np.ndarray, np.ndarray]:
@@ -60,3 +61,16 @@ def libm_matches() -> bool:
     c, s, h = libm_arrays(x, y)
     return all(np.array_equal(a.view(np.uint64), b.view(np.uint64))
                for a, b in ((c, np.cos(x)), (s, np.sin(x)), (h, np.hypot(x, y))))
+
+
+@cache
+def log1p_matches() -> bool:
+    """Whether numpy's float64 ``log1p`` gives the C library's results on the arguments of the
+    Box-Muller draws (``-u`` for uniforms ``u`` in [0, 1) of 32-bit resolution, the edges
+    included); where it does not, the ranging noise is drawn by the numpy function."""
+    from ._complex import log1p_array
+
+    rng = np.random.default_rng(77)
+    u = np.concatenate([rng.integers(0, 1 << 32, 8192) / 4294967296.0,
+                        [0.0, 1.0 / 4294967296.0, 0.5, 1.0 - 1.0 / 4294967296.0]])
+    return np.array_equal(log1p_array(-u).view(np.uint64), np.log1p(-u).view(np.uint64))
