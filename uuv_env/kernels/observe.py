@@ -432,7 +432,8 @@ class KernelObservations(ObservationBuilder):
             stale_own = channel.stale_own.view(np.float32).reshape(b, n, n, 2)
         f32 = np.float32
         nx = ny = self._no_noise
-        if self.config.ranging_noise > 0.0 and not self._flags.draw:  # the numpy draws
+        flags = KernelFlags(*self._flags)  # a plain tuple once restored from a saved state
+        if self.config.ranging_noise > 0.0 and not flags.draw:  # the numpy draws
             nx, ny = navigation.ranging_noise(comm_key, episode, offdiag(channel.held),
                                               self.config.ranging_noise)
             nx, ny = nx.astype(f32), ny.astype(f32)
@@ -440,7 +441,7 @@ class KernelObservations(ObservationBuilder):
         _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(svel, dtype=np.float64),
                np.ascontiguousarray(sacc, dtype=np.float64), drift, self._pinning, channel.held,
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
-               int(channel.ring), self._obstacles, self.low, self.high, self._flags._replace(bank=bank),
+               int(channel.ring), self._obstacles, self.low, self.high, flags._replace(bank=bank),
                self._cp, self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
                stale_own, dl, turn, fields, table, period, steps, comm_key, episode,
                float(self.config.ranging_noise))
