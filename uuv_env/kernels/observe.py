@@ -5,55 +5,49 @@ done in one loop per vehicle: the own block (slot error with navigation drift, w
 reference access, rotated into the body frame), the neighbour blocks read straight from the
 channel's ring or its stale copies (every delay model and topology, the full layout and the
 ``max_neighbours`` selection of the nearest linked senders), the design's ``slot_offset``, the
-charted obstacles and the clip to the published bounds. It performs the numpy path's float32 and
-float64 operations in the same order, with numpy's complex-multiply rounding found by
-:mod:`uuv_env.kernels.probe`, so the observations are bit-identical to the numpy path's.
-The ranging noise is drawn by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair
-and added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
+charted obstacles, v2's send-time ranging (``ranging_time="send"``) and plan through messages
+(``plan_source="messages"``: the plan each vehicle knows and each leader's broadcast read from
+the reference bank by :mod:`uuv_env.kernels.plan_bank`, or from a fixed reference by
+:mod:`uuv_env.plan_view`, numpy, and rotated and written in the loop) and the clip
+to the published bounds. It performs the numpy path's float32 and float64 operations in the
+same order, with numpy's complex-multiply rounding found by :mod:`uuv_env.kernels.probe`, so
+the observations are bit-identical to the numpy path's.
+The ranging noise is drawn in the loop (:mod:`uuv_env.kernels.noise`) where numpy's ``log1p``
+is the C library's, else by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair and
+added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
 the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) before ``build``.
 """
 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
 
 import numpy as np
 
 from .. import navigation
-from ..channel import MESSAGE_FIELDS, MESSAGE_VECTORS, MESSAGE_WIDTH, message_pair
 from ..comms import offdiag
-from ..observations import NEIGHBOUR_FROM_MESSAGE, OWN_ROTATED, ObservationBuilder, ObservationLayout
+from ..manoeuvres import ReferenceBank
+from ..observations import ObservationBuilder
 from ._complex import cmul
 from ._jit import inline, jit
+from .observe_layout import (_AGE, _BODY_VELOCITY, _FROM_MESSAGE, _HEADING, _LINK, _MSG_FLOATS,
+                             _MSG_ROTATED_START, _MSG_ROTATED_STOP, _MSG_VX, _MSG_VY, _MSG_X, _MSG_Y,
+                             _OB_POSITION, _OB_PRESENT, _OB_RADIUS, _OB_SIZE, _PINNED, _SLOT_ACCELERATION,
+                             _SLOT_ERROR, _SLOT_ERROR_RATE, _SLOT_VELOCITY, KernelFlags, KernelOffsets,
+                             kernel_offsets)
+from .noise import ranging_draw
+from .plan_bank import broadcast_at, known_plan
 
 __all__ = ["KernelObservations", "KernelOffsets", "kernel_offsets", "supports"]
 
 _F32_INF = np.float32(np.inf)
 
-# Offsets that no configuration changes, taken from the numpy modules that define them (numba
-# compiles a global as a constant; the kernels' cache key covers the values, uuv_env/kernels/_jit.py).
-_OWN = ObservationLayout(2, 0).own
-_HEADING, _SLOT_ERROR, _SLOT_ERROR_RATE = (_OWN[f].start for f in ("heading", "slot_error", "slot_error_rate"))
-_SLOT_VELOCITY, _SLOT_ACCELERATION = _OWN["slot_velocity"].start, _OWN["slot_acceleration"].start
-_BODY_VELOCITY, _PINNED = _OWN["body_velocity"].start, _OWN["pinned"].start
-#: message fields (float index into a held message, uuv_env.channel.MESSAGE_FIELDS)
-_MSG_X, _MSG_Y, _MSG_VX, _MSG_VY = (MESSAGE_FIELDS.index(f) for f in ("x", "y", "vx", "vy"))
-_MSG_FLOATS = 2 * MESSAGE_WIDTH
-#: the complex entries of a message rotated into the receiver's body frame
-_ROTATED = message_pair(MESSAGE_VECTORS[0][0], MESSAGE_VECTORS[-1][1])
-_MSG_ROTATED_START, _MSG_ROTATED_STOP = _ROTATED.start, _ROTATED.stop
-_NEIGHBOUR = ObservationLayout(2, 0).neighbour  # the fields every neighbour block starts with
-_FROM_MESSAGE, _AGE, _LINK = (_NEIGHBOUR[f].start for f in (NEIGHBOUR_FROM_MESSAGE[0][0], "age", "link"))
-_OBSTACLE = ObservationLayout(2, 1).obstacle
-_OB_SIZE = ObservationLayout(2, 1).obstacle_size
-_OB_POSITION, _OB_RADIUS, _OB_PRESENT = (_OBSTACLE[f].start for f in ("rel_position", "radius", "present"))
 
 
 def supports(config) -> bool:
-    """Whether the kernel covers ``config``: every observation option of v0 and v1; not yet the
-    plan read from messages nor the send-time ranging of v2 (those run on numpy)."""
-    return config.plan_source == "current" and config.ranging_time == "receive"
+    """Whether the kernel covers ``config``: every observation option of v0, v1 and v2 but the
+    plan through messages together with ``max_neighbours`` (that pair runs on numpy)."""
+    return config.plan_source == "current" or config.max_neighbours is None
 
 
 @inline
@@ -81,6 +75,13 @@ def _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, 
     obs[b, i, _BODY_VELOCITY + 1] = np.float32(kv[b, i])
     obs[b, i, _BODY_VELOCITY + 2] = np.float32(kr[b, i])
     obs[b, i, _PINNED] = np.float32(pinning[i])
+
+
+@inline
+def _as_complex(x, y, fused):
+    """numpy's ``x + 1j * y`` of two float64 (the signed zeros included)."""
+    re, im = cmul(0.0, 1.0, y, 0.0, fused)
+    return x + re, 0.0 + im
 
 
 @inline
@@ -155,15 +156,24 @@ def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, 
 
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
-           obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre):
+           obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre,
+           stale_own, delta, turn, plan_fields, table, period, steps, comm_key, episode, sigma):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N)); ``lay``: where each
     field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
-    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block;
+    ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block
+    (with ``draw`` drawn here instead from ``comm_key``, ``episode`` (B,) and ``sigma``);
     ``sonar``: the obstacle blocks come from the sonar's memory ``seen`` (B, N, K) and ``centre``
-    (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them."""
-    navigating, body, fused, nearest, with_offset, ranging = flags
-    nb_start, nb_size, offset_at, id_at, present_at, ob_start = lay
+    (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them. With ``send_time``
+    (``ranging_time="send"``) the position is taken relative to the receiver's own broadcast of
+    the send step (the ring, or ``stale_own`` (B, N, N, 2) when older). With ``plan`` (the plan
+    through messages) the design offset is ``delta`` (B, N, 2) rotated by each receiver's plan
+    heading ``turn`` (B, N, 2: cos, sin as numpy's ``exp(1j h)``), and ``plan_fields``
+    (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame; with ``bank``
+    the broadcast plan is evaluated here from the reference bank's ``table`` (``period``,
+    ``steps``: its grid, :mod:`uuv_env.kernels.plan_bank`) and ``plan_fields`` is not read."""
+    navigating, body, fused, nearest, with_offset, ranging, send_time, plan, bank, draw = flags
+    nb_start, nb_size, offset_at, id_at, present_at, ob_start, plan_at = lay
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
     near_d2 = np.empty(max(k, 1), np.float32)
     nbv, n = held.shape[0], held.shape[1]
@@ -176,6 +186,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     width = obs.shape[2]
     flat = obs.reshape(-1)
     msg = np.empty(m2, np.float32)
+    pf = np.zeros(6)
     for b in range(nbv):
         for i in range(n):
             _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, pinning, body, fused)
@@ -204,14 +215,26 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     hb = h & mask
                     for f in range(m2):
                         msg[f] = hist[b, hb, j, f]
-                msg[_MSG_X] -= x32
-                msg[_MSG_Y] -= y32
+                if send_time:  # p_j(t_s) - p_i(t_s): the receiver's own broadcast of that step
+                    if h <= np.int64(step[b]) - ring:
+                        msg[_MSG_X] -= stale_own[b, i, j, 0]
+                        msg[_MSG_Y] -= stale_own[b, i, j, 1]
+                    else:
+                        msg[_MSG_X] -= hist[b, h & mask, i, _MSG_X]
+                        msg[_MSG_Y] -= hist[b, h & mask, i, _MSG_Y]
+                else:
+                    msg[_MSG_X] -= x32
+                    msg[_MSG_Y] -= y32
                 msg[_MSG_VX] -= vx32
                 msg[_MSG_VY] -= vy32
                 if ranging:
                     blk = j if j < i else j - 1
-                    msg[_MSG_X] += noise_x[b, i, blk]
-                    msg[_MSG_Y] += noise_y[b, i, blk]
+                    if draw:  # the numpy function's draw, here (uuv_env/kernels/noise.py)
+                        nx, ny = ranging_draw(comm_key[b], episode[b], h, i * (n - 1) + blk, sigma)
+                    else:
+                        nx, ny = noise_x[b, i, blk], noise_y[b, i, blk]
+                    msg[_MSG_X] += nx
+                    msg[_MSG_Y] += ny
                 if body:
                     for p in range(_MSG_ROTATED_START, _MSG_ROTATED_STOP):
                         msg[2 * p], msg[2 * p + 1] = cmul(msg[2 * p], msg[2 * p + 1], c32, ms32, fused)
@@ -222,7 +245,16 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                 flat[base + o] = _clip(np.float32(np.int64(step[b]) - h) * cp, low[o], high[o])
                 o = at + _LINK
                 flat[base + o] = _clip(np.float32(link[b, i, j]), low[o], high[o])
-                if with_offset:
+                if with_offset and plan:  # the design, rotated by the plan heading the receiver knows
+                    djr, dji = _as_complex(delta[b, j, 0], delta[b, j, 1], fused)
+                    dir_, dii = _as_complex(delta[b, i, 0], delta[b, i, 1], fused)
+                    ore, oim = cmul(djr - dir_, dji - dii, turn[b, i, 0], turn[b, i, 1], fused)
+                    if body:
+                        ore, oim = cmul(ore, oim, kc[b, i], -ks[b, i], fused)
+                    o = at + offset_at
+                    flat[base + o] = _clip(np.float32(ore), low[o], high[o])
+                    flat[base + o + 1] = _clip(np.float32(oim), low[o + 1], high[o + 1])
+                elif with_offset:
                     ore = (kx[b, j] - kex[b, j]) - (kx[b, i] - kex[b, i])
                     oim = (ky[b, j] - key[b, j]) - (ky[b, i] - key[b, i])
                     if body:
@@ -230,6 +262,22 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     o = at + offset_at
                     flat[base + o] = _clip(np.float32(ore), low[o], high[o])
                     flat[base + o + 1] = _clip(np.float32(oim), low[o + 1], high[o + 1])
+                if plan:  # the plan the sender broadcast (zeros unless a leader)
+                    if not bank:
+                        pf[:] = plan_fields[b, i, q, :]
+                    elif pinning[j] > 0:
+                        broadcast_at(table, b, h, period, steps, pf)
+                    else:
+                        pf[:] = 0.0
+                    hre, him = pf[0], pf[1]
+                    if body:
+                        hre, him = _as_complex(hre, him, fused)
+                        hre, him = cmul(hre, him, kc[b, i], -ks[b, i], fused)
+                    o = at + plan_at
+                    flat[base + o] = _clip(np.float32(hre), low[o], high[o])
+                    flat[base + o + 1] = _clip(np.float32(him), low[o + 1], high[o + 1])
+                    for f in range(2, 6):
+                        flat[base + o + f] = _clip(np.float32(pf[f]), low[o + f], high[o + f])
                 if nearest:
                     o = at + id_at
                     flat[base + o] = _clip(np.float32(j / (n - 1)), low[o], high[o])
@@ -280,80 +328,33 @@ def _by_env(channel) -> np.ndarray:
 
 #: the Kinematics attributes handed to the kernel, in this order (unpacked once in ``_build``)
 _FIELDS = ("x", "u", "v", "r", "c", "s", "vx", "vy", "y", "ex", "ey", "evx", "evy")
+_EVX = _FIELDS.index("evx")  # evx, evy: replaced by the plan's with the plan through messages
 
 
-class KernelOffsets(NamedTuple):
-    """The offsets of the observation vector that depend on the configuration, taken from its
-    :class:`uuv_env.observations.ObservationLayout` when the stage is built and handed to the
-    kernel as an argument (:func:`kernel_offsets`): where the neighbour and obstacle blocks
-    start, the neighbour block's size, and the start inside a neighbour block of the optional
-    fields (-1: the layout has no such field). The offsets that no configuration changes are
-    module constants taken from :mod:`uuv_env.observations` and :mod:`uuv_env.channel`."""
-
-    nb_start: int
-    nb_size: int
-    slot_offset: int
-    vehicle_id: int
-    present: int
-    ob_start: int
-
-
-class KernelFlags(NamedTuple):
-    """The options ``_build`` branches on."""
-
-    navigating: bool
-    body: bool
-    fused: bool
-    nearest: bool
-    slot_offset: bool
-    ranging: bool
-
-
-#: the own fields the kernel writes, with their widths (checked against the layout)
-_OWN_WIDTHS = {"heading": 2, "slot_error": 2, "slot_error_rate": 2, "slot_velocity": 2,
-               "slot_acceleration": 2, "body_velocity": 3, "pinned": 1}
-#: the own fields the kernel rotates into the body frame (``_own``)
-_OWN_ROTATED = ("slot_error", "slot_error_rate", "slot_velocity", "slot_acceleration")
-
-
-def kernel_offsets(layout) -> KernelOffsets:
-    """The :class:`KernelOffsets` of an :class:`uuv_env.observations.ObservationLayout`; raises
-    ``AssertionError`` if its blocks are not those the kernel writes."""
-    own, nb = layout.own, layout.neighbour
-    widths = {name: sl.stop - sl.start for name, sl in own.items()}
-    if own != _OWN or widths != _OWN_WIDTHS or tuple(OWN_ROTATED) != _OWN_ROTATED:
-        raise AssertionError(f"own block {widths} (rotated {OWN_ROTATED}): the observation kernel "
-                             f"writes {_OWN_WIDTHS} (rotated {_OWN_ROTATED})")
-    if any(nb[name] != sl for name, sl in _NEIGHBOUR.items()) or layout.obstacle != _OBSTACLE:
-        raise AssertionError("the neighbour or obstacle block does not start with the fields the "
-                             "observation kernel writes")
-    first, last = NEIGHBOUR_FROM_MESSAGE[0][0], NEIGHBOUR_FROM_MESSAGE[-1][0]
-    if nb[last].stop - nb[first].start != _MSG_FLOATS:
-        raise AssertionError("the neighbour block must copy the whole message (the kernel copies "
-                             f"{_MSG_FLOATS} floats)")
-
-    def at(name):
-        return nb[name].start if name in nb else -1
-    return KernelOffsets(layout.neighbour_start, layout.neighbour_size, at("slot_offset"), at("vehicle_id"),
-                         at("present"), layout.obstacle_start)
 
 
 class KernelObservations(ObservationBuilder):
     """:class:`uuv_env.observations.ObservationBuilder` whose ``build`` is one fused loop.
 
-    Args: those of :class:`uuv_env.observations.ObservationBuilder`, and ``fused``: numpy's
-    complex-multiply rounding on this machine (:func:`uuv_env.kernels.probe.complex_rounding`).
+    Args: those of :class:`uuv_env.observations.ObservationBuilder`, ``fused``: numpy's
+    complex-multiply rounding on this machine (:func:`uuv_env.kernels.probe.complex_rounding`),
+    and ``draws``: the kernel draws the ranging noise itself (:mod:`uuv_env.kernels.noise`;
+    where :func:`uuv_env.kernels.probe.log1p_matches`), else it adds the numpy function's.
     """
 
     def __init__(self, layout, config, num_envs, obstacles, pinning, access, link=1.0,
-                 fused: bool = True) -> None:
+                 fused: bool = True, draws: bool = False) -> None:
         super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
         if not supports(config):
             raise ValueError("KernelObservations: this configuration has no kernel")
         self._offsets = kernel_offsets(layout)
         self._flags = KernelFlags(self._navigating, self._body, bool(fused), layout.nearest,
-                                  layout.slot_offset, config.ranging_noise > 0.0)
+                                  layout.slot_offset, config.ranging_noise > 0.0, self._send_time,
+                                  bool(self._plan), False, bool(draws))
         self._no_noise = np.zeros((1, 1, 1), np.float32)
+        self._no_stale_own = np.zeros((1, 1, 1, 2), np.float32)
+        self._no_delta, self._no_fields = np.zeros((1, 1, 2)), np.zeros((1, 1, 1, 6))
+        self._no_table = np.zeros((1, 2, 5))
         self._no_seen, self._no_centre = np.zeros((1, 1, 1), bool), np.zeros((1, 1, 1, 2))
         self._access = np.ascontiguousarray(access, dtype=np.float64)
         self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
@@ -377,24 +378,71 @@ class KernelObservations(ObservationBuilder):
             return False, self._no_seen, self._no_centre
         return True, self.sonar.seen, np.ascontiguousarray(self.sonar.centre)
 
+    def _plan_view(self, kin, channel, step: np.ndarray, delta: np.ndarray
+                   ) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray, bool]:
+        """With the plan through messages: the own slot error rate x, y (B, N), slot velocity
+        and acceleration (B, N, 2) each vehicle knows, the rotation (B, N, 2) of its plan
+        heading, the broadcast plan (B, N, N-1, 6) of every neighbour block and whether the
+        kernel reads it from the reference bank itself (then the broadcast plan is a
+        placeholder). A reference bank is evaluated by :func:`uuv_env.kernels.plan_bank.known_plan`,
+        another reference by the numpy path's :meth:`known_plan` and :meth:`broadcast_plan`."""
+        refs = self.references
+        bank = isinstance(refs, ReferenceBank)
+        if bank:
+            b, n = kin.x.shape
+            svel, sacc, heading = np.empty((b, n, 2)), np.empty((b, n, 2)), np.empty((b, n))
+            evx, evy = np.empty((b, n)), np.empty((b, n))
+            now = self._contiguous(delta, kin.svel, kin.sacc, kin.vx, kin.vy)
+            known_plan(channel.held, self._pinning, self._access, step, refs.table, float(refs.period),
+                       int(refs.steps), *now, svel, sacc, evx, evy, heading)
+            own, fields = (evx, evy, svel, sacc), self._no_fields
+        else:
+            svel, sacc, heading = self.known_plan(kin, channel, step, delta)
+            own = (kin.vx - svel[..., 0], kin.vy - svel[..., 1], svel, sacc)
+            fields = np.ascontiguousarray(self.broadcast_plan(offdiag(channel.held)))
+        turn = np.exp(1j * heading)
+        return self._contiguous(*own), np.ascontiguousarray(turn).view(np.float64).reshape(turn.shape + (2,)), \
+            fields, bank
+
+    @staticmethod
+    def _contiguous(*arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Each array as a C-contiguous float64 array (the kernels' layout)."""
+        return tuple(np.ascontiguousarray(a, dtype=np.float64) for a in arrays)
+
     def build(self, kin, channel, step: np.ndarray, drift: np.ndarray, comm_key: np.ndarray,
               episode: np.ndarray, delta: np.ndarray | None = None) -> np.ndarray:
-        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop (``delta``
-        is not read: the kernel covers no layout with the plan through messages, :func:`supports`)."""
+        """As :meth:`uuv_env.observations.ObservationBuilder.build`, one fused loop (with the
+        plan through messages, after the numpy reference evaluations of :meth:`_plan_view`)."""
         lay = self.layout
         b, n = kin.x.shape
         obs = np.empty((b, n, lay.size), np.float32)
         cols = tuple(np.ascontiguousarray(getattr(kin, f), dtype=np.float64) for f in _FIELDS)
+        svel, sacc = kin.svel, kin.sacc
+        dl, turn, fields, bank = self._no_delta, self._no_delta, self._no_fields, False
+        table, period, steps = self._no_table, 1.0, 0
+        if self._plan:
+            (evx, evy, svel, sacc), turn, fields, bank = self._plan_view(kin, channel, step, delta)
+            if bank:
+                table = self.references.table
+                period, steps = float(self.references.period), int(self.references.steps)
+            cols = cols[:_EVX] + (evx, evy) + cols[_EVX + 2:]
+            dl = np.ascontiguousarray(delta, dtype=np.float64)
+        stale_own = self._no_stale_own
+        if self._send_time:
+            stale_own = channel.stale_own.view(np.float32).reshape(b, n, n, 2)
         f32 = np.float32
         nx = ny = self._no_noise
-        if self.config.ranging_noise > 0.0:  # the numpy draws, one per held message and block
+        flags = KernelFlags(*self._flags)  # a plain tuple once restored from a saved state
+        if self.config.ranging_noise > 0.0 and not flags.draw:  # the numpy draws
             nx, ny = navigation.ranging_noise(comm_key, episode, offdiag(channel.held),
                                               self.config.ranging_noise)
             nx, ny = nx.astype(f32), ny.astype(f32)
         own_ex, own_ey = self._own_error(kin, drift)
-        _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(kin.svel, dtype=np.float64),
-               np.ascontiguousarray(kin.sacc, dtype=np.float64), drift, self._pinning, channel.held,
+        _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(svel, dtype=np.float64),
+               np.ascontiguousarray(sacc, dtype=np.float64), drift, self._pinning, channel.held,
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
-               int(channel.ring), self._obstacles, self.low, self.high, self._flags, self._cp,
-               self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory())
+               int(channel.ring), self._obstacles, self.low, self.high, flags._replace(bank=bank),
+               self._cp, self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
+               stale_own, dl, turn, fields, table, period, steps, comm_key, episode,
+               float(self.config.ranging_noise))
         return obs
