@@ -21,7 +21,7 @@ from uuv_env.decision import DecisionCore, make_core
 from uuv_env.env import UUVFormationEnv
 
 SHIPPED = [p.name for p in find_models(REPO / "models")]
-RESIDUALS = ["obstacle-v1", "keep-v1-long-delay"]
+RESIDUALS = ["obstacle-v1", "keep-v1-long-delay", "keep-v2", "reform-v2", "obstacle-v2"]
 
 
 @pytest.fixture(autouse=True)
