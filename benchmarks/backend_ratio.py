@@ -25,9 +25,10 @@ from uuv_env.core import Core
 from uuv_env.env import make_config
 
 
-def stepper(name: str, b: int, backend: str):
-    """A zero-argument call that steps a core of ``b`` environments once (resetting ended ones)."""
-    core = Core(make_config(name, backend=backend), num_envs=b)
+def stepper(name: str, b: int, backend: str | None):
+    """A zero-argument call that steps a core of ``b`` environments once (resetting ended ones),
+    and the core; ``backend=None`` names no backend (the config's default)."""
+    core = Core(make_config(name, **({} if backend is None else {"backend": backend})), num_envs=b)
     core.reset(seeds=0)
     acts = np.random.default_rng(0).uniform(-1, 1, (8, b, core.n, 2))
     k = [0]
