@@ -178,3 +178,38 @@ def test_the_ranging_noise_is_the_same_drawn_in_the_kernel_or_by_numpy(monkeypat
     assert core.observations._flags.draw == draws
     core, _ = _assert_same("keep-v1", steps=30, scripted=False, ranging_noise=0.5, max_neighbours=3)
     assert core.observations._flags.draw == draws
+
+
+@needs_numba
+def test_the_kept_ranging_draws_follow_the_episodes():
+    """The observation kernel keeps its ranging draws between steps and reads a draw back while
+    the held message is unchanged (uuv_env/kernels/observe.py); over episodes that end at
+    different steps, a reset of one environment mid-episode and a reset reseeded to the seeds
+    of the start, the observations stay bit-identical to numpy's."""
+    from uuv_env.kernels import probe
+
+    if not probe.log1p_matches():
+        pytest.skip("the kernel adds numpy's draws here (the C library's log1p differs)")
+    records = {}
+    for backend in ("numpy", "numba"):
+        core = Core(make_config("keep-v2", backend=backend, max_cycles=12, packet_loss=0.4), num_envs=3)
+        rec = [core.reset(seeds=[7, 8, 9])]
+        rng = np.random.default_rng(3)
+        kept = 0
+        for t in range(40):
+            before = core.channel.held.copy()
+            r = core.step(rng.uniform(-1, 1, (3, core.n, 2)))
+            kept += int((core.channel.held == before).sum())
+            rec.append(r.obs)
+            done = r.terminated | r.truncated
+            if t == 5:
+                done = done | np.array([False, True, False])
+            if done.any():
+                rec.append(core.reset(mask=done))
+            if t == 30:
+                rec.append(core.reset(seeds=[7, 8, 9]))
+        records[backend] = rec
+        assert kept > 0
+    assert core.observations._flags.draw
+    for k, (a, c) in enumerate(zip(*records.values(), strict=True)):
+        assert np.array_equal(a.view(np.uint8), c.view(np.uint8)), k

@@ -41,6 +41,8 @@ from .plan_bank import broadcast_at, known_plan
 __all__ = ["KernelObservations", "KernelOffsets", "kernel_offsets", "supports"]
 
 _F32_INF = np.float32(np.inf)
+#: a send step no held message has (int32 steps): the noise cache's empty entry
+_NO_DRAW = np.int64(-(2 ** 62))
 
 
 
@@ -157,7 +159,8 @@ def _sonar_block(obs, b, i, at, q, got, order, seen, centre, obstacles, px, py, 
 @jit
 def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, stale, link, step, ring,
            obstacles, low, high, flags, cp, lay, k, n_ob, noise_x, noise_y, sonar, seen, centre,
-           stale_own, delta, turn, plan_fields, table, period, steps, comm_key, episode, sigma):
+           stale_own, delta, turn, plan_fields, table, period, steps, comm_key, episode, sigma,
+           cache_h, cache_v, cache_key, cache_ep, use_cache):
     """``kin``: the tuple of ``KernelObservations._FIELDS`` (each (B, N)); ``lay``: where each
     field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
@@ -171,7 +174,13 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     heading ``turn`` (B, N, 2: cos, sin as numpy's ``exp(1j h)``), and ``plan_fields``
     (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame; with ``bank``
     the broadcast plan is evaluated here from the reference bank's ``table`` (``period``,
-    ``steps``: its grid, :mod:`uuv_env.kernels.plan_bank`) and ``plan_fields`` is not read."""
+    ``steps``: its grid, :mod:`uuv_env.kernels.plan_bank`) and ``plan_fields`` is not read.
+    With ``use_cache`` the drawn noise is kept between calls: ``cache_v`` (B, N, N-1, 2) float32
+    holds the draw of the send step ``cache_h`` (B, N, N-1) int64 of each neighbour block, valid
+    for the comms key ``cache_key`` (B,) and episode ``cache_ep`` (B,) of its environment; a
+    block whose held message is still the one drawn for is read back instead of drawn again
+    (the draw is a function of key, episode, send step and block alone, so the value is the
+    same)."""
     navigating, body, fused, nearest, with_offset, ranging, send_time, plan, bank, draw = flags
     nb_start, nb_size, offset_at, id_at, present_at, ob_start, plan_at = lay
     kx, ku, kv, kr, kc, ks, kvx, kvy, ky, kex, key, kevx, kevy = kin  # once: no per-access refcounts
@@ -188,6 +197,9 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     msg = np.empty(m2, np.float32)
     pf = np.zeros(6)
     for b in range(nbv):
+        if use_cache and (cache_key[b] != comm_key[b] or cache_ep[b] != episode[b]):
+            cache_h[b] = _NO_DRAW  # another episode: nothing drawn for it yet
+            cache_key[b], cache_ep[b] = comm_key[b], episode[b]
         for i in range(n):
             _own(obs, b, i, ku, kv, kr, kc, ks, own_ex, own_ey, kevx, kevy, svel, sacc, pinning, body, fused)
             c32, ms32 = np.float32(kc[b, i]), np.float32(-ks[b, i])
@@ -229,8 +241,13 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                 msg[_MSG_VY] -= vy32
                 if ranging:
                     blk = j if j < i else j - 1
-                    if draw:  # the numpy function's draw, here (uuv_env/kernels/noise.py)
+                    if draw and use_cache and cache_h[b, i, blk] == h:  # drawn before: read back
+                        nx, ny = cache_v[b, i, blk, 0], cache_v[b, i, blk, 1]
+                    elif draw:  # the numpy function's draw, here (uuv_env/kernels/noise.py)
                         nx, ny = ranging_draw(comm_key[b], episode[b], h, i * (n - 1) + blk, sigma)
+                        if use_cache:
+                            cache_h[b, i, blk] = h
+                            cache_v[b, i, blk, 0], cache_v[b, i, blk, 1] = nx, ny
                     else:
                         nx, ny = noise_x[b, i, blk], noise_y[b, i, blk]
                     msg[_MSG_X] += nx
@@ -342,6 +359,10 @@ class KernelObservations(ObservationBuilder):
     where :func:`uuv_env.kernels.probe.log1p_matches`), else it adds the numpy function's.
     """
 
+    #: keep the kernel's ranging draws between steps (``_build``'s ``use_cache``; off: every
+    #: block drawn anew each step, the same values, for measuring what keeping them saves)
+    keep_draws: bool = True
+
     def __init__(self, layout, config, num_envs, obstacles, pinning, access, link=1.0,
                  fused: bool = True, draws: bool = False) -> None:
         super().__init__(layout, config, num_envs, obstacles, pinning, access, link=link)
@@ -360,6 +381,17 @@ class KernelObservations(ObservationBuilder):
         self._pinning = np.ascontiguousarray(pinning, dtype=np.float64)
         self._obstacles = np.ascontiguousarray(obstacles, dtype=np.float64).reshape(-1, 3)
         self._cp = np.float32(config.control_period)
+        self._cache = self._noise_cache(num_envs, config.num_vehicles,
+                                        bool(draws) and config.ranging_noise > 0.0)
+
+    @staticmethod
+    def _noise_cache(b: int, n: int, on: bool) -> tuple[np.ndarray, ...]:
+        """The kept ranging draws of ``_build`` (send steps, values, comms key and episode of
+        each environment) for B = ``b``, or placeholders when the kernel draws no noise."""
+        if not on:
+            b = n = 2
+        h = np.full((b, n, n - 1), _NO_DRAW, np.int64)
+        return h, np.zeros((b, n, n - 1, 2), np.float32), np.zeros(b, np.uint64), np.full(b, -1, np.int64)
 
     def _own_error(self, kin, drift: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The own slot error (B, N) x and y with the numpy path's operations: plus the drift
@@ -438,11 +470,15 @@ class KernelObservations(ObservationBuilder):
                                               self.config.ranging_noise)
             nx, ny = nx.astype(f32), ny.astype(f32)
         own_ex, own_ey = self._own_error(kin, drift)
+        use_cache = bool(self.keep_draws and flags.draw and flags.ranging)
+        cache = getattr(self, "_cache", None)  # None in a state saved before the cache existed
+        if cache is None or (use_cache and cache[0].shape[:2] != (b, n)):
+            cache = self._cache = self._noise_cache(b, n, use_cache)
         _build(obs, cols, own_ex, own_ey, np.ascontiguousarray(svel, dtype=np.float64),
                np.ascontiguousarray(sacc, dtype=np.float64), drift, self._pinning, channel.held,
                _by_env(channel).view(f32), channel.stale.view(f32), channel.link, step,
                int(channel.ring), self._obstacles, self.low, self.high, flags._replace(bank=bank),
                self._cp, self._offsets, lay.num_neighbours, lay.num_obstacles, nx, ny, *self._sonar_memory(),
                stale_own, dl, turn, fields, table, period, steps, comm_key, episode,
-               float(self.config.ranging_noise))
+               float(self.config.ranging_noise), *cache, use_cache)
         return obs
