@@ -213,3 +213,47 @@ def test_the_kept_ranging_draws_follow_the_episodes():
     assert core.observations._flags.draw
     for k, (a, c) in enumerate(zip(*records.values(), strict=True)):
         assert np.array_equal(a.view(np.uint8), c.view(np.uint8)), k
+
+
+@needs_numba
+def test_the_drift_kernel_is_the_numpy_drift():
+    """uuv_env/kernels/noise.py's drift step equals uuv_env/navigation.py's bit for bit (keys,
+    episodes and steps across their range, pinned vehicles included), and the dynamics stage on
+    numba uses it where numpy's log1p is the C library's."""
+    from uuv_env import navigation
+    from uuv_env.kernels import noise, probe
+
+    rng = np.random.default_rng(5)
+    b, n = 64, 9
+    key = rng.integers(0, 2 ** 63, b, dtype=np.uint64) * np.uint64(2) + np.uint64(1)
+    episode = rng.integers(0, 2 ** 31, b).astype(np.int64)
+    step = rng.integers(0, 2 ** 31 - 1, b).astype(np.int32)
+    free = (rng.uniform(size=n) > 0.3).astype(np.float64)
+    want, got = rng.normal(0, 5, (b, n, 2)), None
+    got = want.copy()
+    navigation.drift_step(want, key, episode, step, 0.07, 0.1, free)
+    noise.drift_step(got, key, episode, step, 0.07, 0.1, free)
+    assert np.array_equal(want.view(np.uint64), got.view(np.uint64))
+    core = Core(make_config("keep-v2", backend="numba"), num_envs=1)
+    expected = noise.drift_step if probe.log1p_matches() else navigation.drift_step
+    assert core._drift_step is expected
+
+
+@needs_numba
+def test_the_bank_evaluated_in_one_loop_is_the_numpy_bank():
+    """uuv_env/kernels/plan_bank.py's ``bank_now`` equals ``ReferenceBank.__call__`` bit for
+    bit, inside the table, at its points and past its end."""
+    from uuv_env.kernels.plan_bank import bank_now
+
+    core = Core(make_config("keep-v2"), num_envs=6)
+    core.reset(seeds=4)
+    refs = core.references
+    end = refs.steps * refs.period
+    for t in (np.zeros(6), np.array([0.05, 0.1, 3.33, 17.0, end - 1e-3, end]),
+              np.array([end + 0.04, end + 5.0, 2 * end, 0.3, 1e-12, 59.95])):
+        want, got = refs(t), bank_now(refs, t)
+        for f in ("position", "heading", "omega", "velocity", "acceleration", "alpha", "speed_rate"):
+            a, c = getattr(want, f), getattr(got, f)
+            assert a.shape == c.shape and np.array_equal(a.view(np.uint64), c.view(np.uint64)), f
+    if core.stage_backends["kinematics"] == "numba":
+        assert core._references_now is bank_now

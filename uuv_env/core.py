@@ -125,6 +125,7 @@ class Core:
         self.backend = "numba" if "numba" in self.stage_backends.values() else "numpy"
         self.plant, self.channel, self.observations = stages.plant, stages.channel, stages.observations
         self._kinematics, self._update_metrics = stages.kinematics, stages.update_metrics
+        self._drift_step, self._references_now = stages.drift_step, stages.references_now
         self.static_adjacency, self.pinning = self.channel.static_adjacency, self.channel.pinning
         #: 1 for vehicles that observe the reference position (their slot error), else 0
         self.access = self.channel.access
@@ -285,8 +286,10 @@ class Core:
         st.last_action = np.clip(actions, -1.0, 1.0)
         st.step = st.step + np.int32(1)
         if self._navigating:
-            navigation.drift_step(st.drift, st.comm_key, st.episode, st.step, cfg.nav_drift,
-                                  cfg.control_period, self._free)
+            # the stage's drift (numpy or its kernel); a core saved before it had one: numpy's
+            drift_step = getattr(self, "_drift_step", navigation.drift_step)
+            drift_step(st.drift, st.comm_key, st.episode, st.step, cfg.nav_drift, cfg.control_period,
+                       self._free)
         return prev_xy, reason
 
     def fire_events(self) -> None:
@@ -300,7 +303,8 @@ class Core:
         st = self.state
         t = self.time(st)
         cur = self.plant.ground_current(st.current_phase, t)
-        return self._kinematics(st.phys, self.references(t), st.delta, cur)
+        now = getattr(self, "_references_now", kernels.references_now)  # saved before it existed
+        return self._kinematics(st.phys, now(self.references, t), st.delta, cur)
 
     def communicate(self, kin: Kinematics) -> np.ndarray:
         """Broadcast this step's messages and deliver what arrives; returns the distances

@@ -8,9 +8,11 @@ same order:
 
 - ``dynamics``: :class:`uuv_env.kernels.dynamics.KernelPlant` (both action modes, every
   current model; the finned vehicle's RK4 is :class:`uuv_env.kernels.finned.FinnedKernel`,
-  with numpy's ``exp`` and its BLAS product kept as numpy calls);
-- ``kinematics``: :func:`uuv_env.kernels.kinematics.kinematics` (slots, velocities and slot
-  errors; the reference sample, B values, stays numpy);
+  with numpy's ``exp`` and its BLAS product kept as numpy calls), and the navigation drift,
+  :func:`uuv_env.kernels.noise.drift_step` (where numpy's ``log1p`` is the C library's);
+- ``kinematics``: :func:`uuv_env.kernels.plan_bank.bank_now` (a reference bank evaluated in
+  one loop) and :func:`uuv_env.kernels.kinematics.kinematics` (slots, velocities and slot
+  errors);
 - ``communicate``: :class:`uuv_env.kernels.channel.KernelChannel` (distances, every delay model
   and topology, per-episode delays, i.i.d. packet loss, the message written straight into the
   ring, the receivers' own send-time positions) and the TDMA
@@ -117,6 +119,10 @@ class Stages:
         kinematics: ``(phys, reference, delta, current) -> Kinematics`` of the ``kinematics`` stage.
         update_metrics: the episode metrics update of the ``score`` stage
             (:func:`uuv_env.metrics.update_metrics` or its kernel).
+        drift_step: the navigation drift of the ``dynamics`` stage
+            (:func:`uuv_env.navigation.drift_step` or its kernel, :mod:`uuv_env.kernels.noise`).
+        references_now: ``(references, t) -> ReferenceSample`` of the ``kinematics`` stage
+            (:func:`references_now`, or :func:`uuv_env.kernels.plan_bank.bank_now`).
         backends: :func:`plan` for the configuration: stage name -> ``"numba"`` or ``"numpy"``.
     """
 
@@ -126,6 +132,13 @@ class Stages:
     kinematics: Callable[..., Any]
     update_metrics: Callable[..., Any]
     backends: dict[str, str]
+    drift_step: Callable[..., None]
+    references_now: Callable[..., Any]
+
+
+def references_now(references, t):
+    """``references(t)``: the reference of every environment at its own time (numpy)."""
+    return references(t)
 
 
 def build_stages(config, num_envs: int, obstacles) -> Stages:
@@ -134,18 +147,25 @@ def build_stages(config, num_envs: int, obstacles) -> Stages:
     from ..channel import AcousticChannel
     from ..kinematics import Kinematics
     from ..metrics import update_metrics
+    from ..navigation import drift_step
     from ..observations import ObservationBuilder, ObservationLayout
     from ..plant import Plant
 
     backends = plan(config)
     fast = {k for k, v in backends.items() if v == "numba"}
     kinematics, metrics, plant_cls, channel_cls = Kinematics.from_state, update_metrics, Plant, AcousticChannel
+    now = references_now
     if "kinematics" in fast:
         from .kinematics import kinematics
+        from .plan_bank import bank_now as now
     if "score" in fast:
         from .metrics import update_metrics as metrics
     if "dynamics" in fast:
         from .dynamics import KernelPlant as plant_cls
+        from .probe import log1p_matches
+
+        if log1p_matches():  # the drift's Box-Muller in the kernel (cos and sin: libm_matches)
+            from .noise import drift_step
     if "communicate" in fast:
         from .channel import KernelChannel as channel_cls
     plant = plant_cls(config, num_envs)
@@ -161,4 +181,4 @@ def build_stages(config, num_envs: int, obstacles) -> Stages:
                                           draws=log1p_matches())
     else:
         observations = ObservationBuilder(*args, link=link)
-    return Stages(plant, channel, observations, kinematics, metrics, backends)
+    return Stages(plant, channel, observations, kinematics, metrics, backends, drift_step, now)

@@ -17,9 +17,11 @@ import math
 
 import numpy as np
 
+from ..manoeuvres import ReferenceBank
+from ..reference import ReferenceSample
 from ._jit import inline, jit
 
-__all__ = ["known_plan", "broadcast_at", "sample_at"]
+__all__ = ["known_plan", "broadcast_at", "sample_at", "bank_now"]
 
 
 @inline
@@ -94,3 +96,43 @@ def known_plan(held, leader, access, step, table, period, steps, delta, svel_now
             svel[b, i, 0], svel[b, i, 1] = v0, v1
             evx[b, i] = vx[b, i] - v0
             evy[b, i] = vy[b, i] - v1
+
+
+@jit
+def _bank_samples(table, t, period, steps, pos, th, w, vel, acc, alpha, du):
+    """:meth:`uuv_env.manoeuvres.ReferenceBank.at` of every environment ``b`` at ``t[b]``."""
+    for b in range(t.shape[0]):
+        tb = t[b]
+        if tb < 0.0:  # np.maximum(t, 0.0)
+            tb = 0.0
+        x = tb / period
+        k = min(np.int64(math.floor(x + 1e-9)), steps)
+        frac = x - k
+        if frac < 0.0:
+            frac = 0.0
+        beyond = x > steps
+        fr = 0.0 if beyond else frac
+        px = table[b, k, 0] + fr * (table[b, k + 1, 0] - table[b, k, 0])
+        py = table[b, k, 1] + fr * (table[b, k + 1, 1] - table[b, k, 1])
+        extra = (tb - k * period if beyond else 0.0) * table[b, k, 4]
+        pos[b, 0] = px + extra * math.cos(table[b, k, 2])
+        pos[b, 1] = py + extra * math.sin(table[b, k, 2])
+        th[b], c, s, w[b], u, du[b], alpha[b] = sample_at(table, b, tb, period, steps)
+        vel[b, 0], vel[b, 1] = u * c, u * s
+        acc[b, 0] = du[b] * c - u * w[b] * s
+        acc[b, 1] = du[b] * s + u * w[b] * c
+
+
+def bank_now(references, t: np.ndarray) -> ReferenceSample:
+    """``references(t)``: every environment's reference at its own time ``t`` (B,), for a
+    :class:`uuv_env.manoeuvres.ReferenceBank` evaluated in one loop (bit-identical), for any
+    other reference by calling it."""
+    if type(references) is not ReferenceBank:
+        return references(t)
+    b = references.num_envs
+    t = np.ascontiguousarray(np.broadcast_to(np.asarray(t, np.float64).reshape(-1), (b,)))
+    pos, vel, acc = np.empty((b, 2)), np.empty((b, 2)), np.empty((b, 2))
+    th, w, alpha, du = np.empty(b), np.empty(b), np.empty(b), np.empty(b)
+    _bank_samples(references.table, t, float(references.period), int(references.steps), pos, th, w,
+                  vel, acc, alpha, du)
+    return ReferenceSample(pos, th, w, vel, acc, alpha, speed_rate=du)
