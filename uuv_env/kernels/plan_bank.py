@@ -130,7 +130,9 @@ def bank_now(references, t: np.ndarray) -> ReferenceSample:
     if type(references) is not ReferenceBank:
         return references(t)
     b = references.num_envs
-    t = np.ascontiguousarray(np.broadcast_to(np.asarray(t, np.float64).reshape(-1), (b,)))
+    t = np.ascontiguousarray(t, dtype=np.float64).reshape(-1)
+    if t.shape[0] != b:  # one time for every environment
+        t = np.full(b, t[0])
     pos, vel, acc = np.empty((b, 2)), np.empty((b, 2)), np.empty((b, 2))
     th, w, alpha, du = np.empty(b), np.empty(b), np.empty(b), np.empty(b)
     _bank_samples(references.table, t, float(references.period), int(references.steps), pos, th, w,
