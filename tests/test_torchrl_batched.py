@@ -65,3 +65,56 @@ def test_bad_arguments_are_named():
         UUVBatchedEnv("keep-v0", 0)
     with pytest.raises(ValueError, match="no_such_field"):
         UUVBatchedEnv("keep-v0", 2, no_such_field=1)
+
+
+#: keep-v2 in the residual interface of the SB3 keep-v2 recipe, shortened (8 decisions)
+_RESIDUAL_V2 = dict(action_mode="accel", accel_max=1.0, max_cycles=40, delay="constant",
+                    delay_range=(0.0, 4.0))
+_DECISION = dict(decision_period=0.5, shaping="predicted_error", shaping_horizon=2.0)
+
+
+def test_zero_residual_on_a_caller_core_is_the_predictor_trajectory():
+    """Catches a ``core_factory`` core that the env ignores (it would build ``make_core``), and
+    any step of the env that changes the residual core's trajectory: with zero actions the
+    residual on the predictor must move every vehicle exactly as the predictor alone."""
+    import warnings
+
+    from baselines.learning.residual import ResidualCore, make_residual_core
+    from baselines.scripted.base import run_batched
+    from baselines.scripted.registry import make_policy
+    from uuv_env import make_config
+
+    seeds = [1000, 1001]
+    spec = {"base": "predictor", "scale": 0.08}
+    env = UUVBatchedEnv("keep-v2", 2, seed=seeds[0], **_RESIDUAL_V2, **_DECISION,
+                        core_factory=lambda cfg, b: make_residual_core(cfg, b, spec))
+    assert isinstance(env.core, ResidualCore) and env.core.spec.base == "predictor"
+    check_env_specs(env)
+    plain = make_config("keep-v2", **_RESIDUAL_V2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # beyond the delay margin the baseline warns
+        ref = run_batched(make_policy("predictor", plain), plain, seeds, record_positions=True)
+    env.set_seed(seeds[0])  # check_env_specs used up the first seed
+    td = env.reset()
+    k = env.core.decision_steps
+    for step in range(plain.max_cycles // k):
+        td.set(("uuv", "action"), torch.zeros(2, env.num_vehicles, 2))
+        td = env.step(td)
+        got = env.core.state.phys[:2].transpose(1, 2, 0)
+        np.testing.assert_array_equal(got, ref.positions[(step + 1) * k - 1])
+        td = td["next"]
+    assert bool(td["done"].all())
+    np.testing.assert_allclose(td["uuv", "info", "formation_error_mean"][:, 0].numpy(),
+                               ref.summary["formation_error_mean"], rtol=1e-6)
+
+
+def test_core_factory_is_checked():
+    """Catches a factory whose core does not fit the env (batch size, config, type) accepted."""
+    from uuv_env.decision import make_core
+
+    with pytest.raises(ValueError, match="expected num_envs=2"):
+        UUVBatchedEnv("keep-v0", 2, core_factory=lambda cfg, b: make_core(cfg, b + 1))
+    with pytest.raises(ValueError, match="another EnvConfig"):
+        UUVBatchedEnv("keep-v0", 2, core_factory=lambda cfg, b: make_core(cfg.with_overrides(max_cycles=7), b))
+    with pytest.raises(TypeError, match="expected a uuv_env.core.Core"):
+        UUVBatchedEnv("keep-v0", 2, core_factory=lambda cfg, b: object())

@@ -16,6 +16,13 @@ BenchMARL reads from vectorised tasks:
 - ``"done"``, ``"terminated"``, ``"truncated"`` (B, 1): the vehicles of one environment end
   together.
 
+**The core.** By default the environments run on ``make_core(config, num_envs)``. A caller
+may pass ``core_factory(config, num_envs) -> Core`` instead, any :class:`uuv_env.core.Core`
+with ``reset(seeds, mask)`` and ``step(actions)`` built from that config, e.g. the residual
+core of ``baselines/learning/residual.py`` (``make_residual_core``), whose actions are
+corrections added to a scripted baseline's. The env then reports that core's observations,
+rewards and infos; ``uuv_env`` itself never imports the code that builds it.
+
 With ``scale_observations`` the observation is divided by
 :func:`uuv_env.observations.observation_scales` and the state by the same typical magnitudes,
 both clipped to +-10: the treatment of the SB3 recipes (``baselines/learning/sb3_scaling.py``).
@@ -23,10 +30,13 @@ both clipped to +-10: the treatment of the SB3 recipes (``baselines/learning/sb3
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
+from ..config import EnvConfig
+from ..core import Core
 from ..decision import make_core
 from ..env import make_config
 from . import missing_extra, split_env_config
@@ -40,10 +50,35 @@ try:
 except ImportError as err:
     raise missing_extra("torchrl", err) from err
 
-__all__ = ["UUVBatchedEnv", "BATCHED_INFO_KEYS", "GROUP", "batched_infos"]
+__all__ = ["UUVBatchedEnv", "BATCHED_INFO_KEYS", "GROUP", "CoreFactory", "build_core", "batched_infos"]
 
 #: Name of the one agent group (as ``PettingZooWrapper`` names it).
 GROUP = "uuv"
+
+#: ``core_factory(config, num_envs)``: the core of ``num_envs`` environments of ``config``.
+CoreFactory = Callable[[EnvConfig, int], Core]
+
+
+def build_core(config: EnvConfig, num_envs: int, core_factory: CoreFactory | None) -> Core:
+    """``core_factory(config, num_envs)`` (default :func:`uuv_env.decision.make_core`), checked:
+    it must be a ``Core`` of ``num_envs`` environments running on ``config``."""
+    if core_factory is None:
+        return make_core(config, num_envs=num_envs)
+    if not callable(core_factory):
+        raise TypeError(f"core_factory={core_factory!r} is not callable; expected "
+                        "core_factory(config, num_envs) -> Core")
+    core = core_factory(config, num_envs)
+    if not isinstance(core, Core):
+        raise TypeError(f"core_factory returned {type(core).__name__}; expected a uuv_env.core.Core")
+    if core.num_envs != num_envs:
+        raise ValueError(f"core_factory returned a core of {core.num_envs} environments; "
+                         f"expected num_envs={num_envs}")
+    if core.config != config:
+        raise ValueError("core_factory returned a core on another EnvConfig than the one it was "
+                         "given; build the core from the config argument")
+    return core
+
+
 class UUVBatchedEnv(EnvBase):
     """``num_envs`` environments of ``scenario`` in one TorchRL env (see the module docstring).
 
@@ -53,17 +88,20 @@ class UUVBatchedEnv(EnvBase):
         seed: seed of the first reset (environment b gets ``seed + b``); None: fresh entropy.
         device: torch device of the tensors.
         scale_observations: divide observation and state by their typical magnitudes.
+        core_factory: ``core_factory(config, num_envs) -> Core`` builds the simulator (module
+            docstring); None: :func:`uuv_env.decision.make_core`.
         **overrides: :class:`uuv_env.EnvConfig` fields.
     """
 
     def __init__(self, scenario: str = "keep-v1", num_envs: int = 10, *, seed: int | None = None,
-                 device: Any = "cpu", scale_observations: bool = False, **overrides: Any) -> None:
+                 device: Any = "cpu", scale_observations: bool = False,
+                 core_factory: CoreFactory | None = None, **overrides: Any) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs={num_envs!r} is invalid; expected an integer >= 1")
         scenario, fields = split_env_config({"scenario": scenario, **overrides}, scenario)
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         self.config = make_config(scenario, **fields)
-        self.core = make_core(self.config, num_envs=num_envs)
+        self.core = build_core(self.config, num_envs, core_factory)
         self.num_vehicles = n = self.core.n
         self.group_map = {GROUP: [f"{GROUP}_{i}" for i in range(n)]}
         self.scale_observations = bool(scale_observations)

@@ -19,6 +19,10 @@ By default (``batched=True``) the environments are one vectorised
 to O(1) (``scale_observations=True``); ``batched=False`` builds BenchMARL's usual ``SerialEnv``
 of ``PettingZooWrapper`` envs with every info key and the raw observations.
 
+``get_task(config, core_factory=f)`` (and ``make_experiment(..., core_factory=f)``) runs the
+batched environments on ``f(config, num_envs)`` instead of ``make_core``, e.g. the residual core
+of ``baselines/learning/residual.py`` (see :mod:`uuv_env.integrations.batched`).
+
 BenchMARL's own config files do not list these tasks, so they are built from Python (or with
 ``python -m uuv_env.integrations.benchmarl``), not from BenchMARL's Hydra command line.
 """
@@ -32,7 +36,7 @@ from typing import Any
 
 from ..env import UUVFormationEnv, make_config
 from . import missing_extra, parse_fields, split_env_config
-from .batched import UUVBatchedEnv
+from .batched import CoreFactory, UUVBatchedEnv
 
 try:
     import torch
@@ -92,9 +96,17 @@ def episode_end_mean(batch: TensorDictBase, key: str = "formation_error_mean") -
 
 
 class UUVTaskClass(PettingZooClass):
-    """A uuv_env scenario as a BenchMARL task (see the module docstring)."""
+    """A uuv_env scenario as a BenchMARL task (see the module docstring).
 
-    def __init__(self, name: str, config: dict[str, Any] | None) -> None:
+    Args:
+        name: the :class:`UUVTask` member's name (``KEEP_V1``).
+        config: the flat task config (module docstring).
+        core_factory: ``core_factory(config, num_envs) -> Core`` for the batched environments
+            (None: ``make_core``); needs ``batched=True``.
+    """
+
+    def __init__(self, name: str, config: dict[str, Any] | None,
+                 core_factory: CoreFactory | None = None) -> None:
         super().__init__(name, dict(config or {}))
         fields = dict(self.config)
         self.options = {k: fields.pop(k, v) for k, v in TASK_OPTIONS.items()}
@@ -104,6 +116,10 @@ class UUVTaskClass(PettingZooClass):
         if self.options["scale_observations"] and not self.options["batched"]:
             raise ValueError("scale_observations=True needs batched=True (the PettingZooWrapper "
                              "envs report the raw observations); pass scale_observations=False")
+        if core_factory is not None and not self.options["batched"]:
+            raise ValueError("core_factory needs batched=True (the PettingZooWrapper envs build "
+                             "their own core)")
+        self.core_factory = core_factory
         self.scenario, self.env_fields = split_env_config(fields, _scenario_of(name))
 
     def get_env_fun(self, num_envs: int, continuous_actions: bool, seed: int | None,
@@ -115,9 +131,9 @@ class UUVTaskClass(PettingZooClass):
                              "continuous actions (mappo, ippo, masac, ...)")
         scenario, fields = self.scenario, dict(self.env_fields)
         if self.options["batched"]:
-            scale = self.options["scale_observations"]
+            scale, factory = self.options["scale_observations"], self.core_factory
             return lambda: UUVBatchedEnv(scenario, num_envs, seed=seed, device=device,
-                                         scale_observations=scale, **fields)
+                                         scale_observations=scale, core_factory=factory, **fields)
 
         def make() -> EnvBase:
             return PettingZooWrapper(env=UUVFormationEnv(scenario, **fields), return_state=True,
@@ -207,9 +223,11 @@ class UUVTask(Task):
     def associated_class() -> type[UUVTaskClass]:
         return UUVTaskClass
 
-    def get_task(self, config: dict[str, Any] | None = None) -> UUVTaskClass:
-        """The task with ``config`` (EnvConfig fields, optional ``scenario``); no YAML file."""
-        return UUVTaskClass(self.name, config)
+    def get_task(self, config: dict[str, Any] | None = None,
+                 core_factory: CoreFactory | None = None) -> UUVTaskClass:
+        """The task with ``config`` (EnvConfig fields, optional ``scenario``); no YAML file.
+        ``core_factory``: the core of the batched environments (module docstring)."""
+        return UUVTaskClass(self.name, config, core_factory)
 
     def get_from_yaml(self, path: str | None = None) -> UUVTaskClass:
         """The task on the scenario's defaults (there are no task YAML files)."""
@@ -249,7 +267,7 @@ def make_experiment(scenario: str = "keep-v1", algorithm: str = "mappo", *, seed
                     std_init: float | None = None, num_cells: Sequence[int] | None = None,
                     normalize_advantage: bool = False, task_options: dict[str, bool] | None = None,
                     save_folder: str | None = None, callbacks: Sequence[Callback] = (),
-                    **overrides: Any) -> Experiment:
+                    core_factory: CoreFactory | None = None, **overrides: Any) -> Experiment:
     """A BenchMARL experiment of ``algorithm`` on ``scenario`` with BenchMARL's default
     algorithm and MLP configs, no loggers, no evaluation and no checkpoints.
 
@@ -261,7 +279,8 @@ def make_experiment(scenario: str = "keep-v1", algorithm: str = "mappo", *, seed
     layer sizes of the policy and critic MLPs (None: BenchMARL's [256, 256]).
     ``normalize_advantage`` (MAPPO, IPPO): standardise the advantages of every minibatch (as SB3's
     PPO does; BenchMARL builds its PPO losses without it). ``task_options``: the
-    keys of :data:`TASK_OPTIONS`; ``overrides`` are :class:`uuv_env.EnvConfig` fields.
+    keys of :data:`TASK_OPTIONS`; ``core_factory``: the core of the batched environments
+    (:class:`UUVTaskClass`); ``overrides`` are :class:`uuv_env.EnvConfig` fields.
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm={algorithm!r} is unknown; expected one of {sorted(ALGORITHMS)}")
@@ -275,7 +294,8 @@ def make_experiment(scenario: str = "keep-v1", algorithm: str = "mappo", *, seed
     unknown = sorted(set(task_options or {}) - set(TASK_OPTIONS))
     if unknown:
         raise ValueError(f"task_options {unknown} are unknown; expected keys of {sorted(TASK_OPTIONS)}")
-    task = UUVTask.KEEP_V1.get_task({"scenario": scenario, **(task_options or {}), **overrides})
+    task = UUVTask.KEEP_V1.get_task({"scenario": scenario, **(task_options or {}), **overrides},
+                                    core_factory=core_factory)
     cfg = ExperimentConfig.get_from_yaml()
     cfg.loggers, cfg.evaluation, cfg.render, cfg.create_json = [], False, False, False
     cfg.checkpoint_interval, cfg.checkpoint_at_end = 0, False
