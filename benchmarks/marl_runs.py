@@ -1,4 +1,4 @@
-"""Learning curves of BenchMARL (MAPPO, IPPO) and RLlib (PPO) on a uuv_env scenario.
+"""Learning curves of BenchMARL (MAPPO, IPPO), RLlib (PPO) and TorchRL (MAPPO) on a uuv_env scenario.
 
 Each run trains on the learnable v1 interface of the SB3 recipes (``baselines/learning/recipes.py``:
 acceleration actions of at most 0.08 m/s^2, a 0.5 s decision, the predicted-error shaping)
@@ -15,6 +15,16 @@ BenchMARL and RLlib need different venvs (``docs/marl_libraries.md``)::
     python -m benchmarks.marl_runs benchmarl --algorithm mappo --time-limit 900
     python -m benchmarks.marl_runs benchmarl --algorithm ippo --time-limit 900
     python -m benchmarks.marl_runs rllib --time-limit 900
+
+``torchrl`` (``benchmarks/marl_torchrl.py``, the ``torchrl`` extra) trains MAPPO with plain
+TorchRL on keep-v2 by default, on the interface of the scenario's SB3 recipe
+(``baselines.learning.recipes.recipe_for``: for keep-v2 acceleration actions with
+``accel_max=1``, delays drawn from 0-4 s per episode) and as a residual on the recipe's
+scripted base (``--residual none``: plain MAPPO, with the plain recipes' ``accel_max=0.08``);
+it evaluates the final policy beside the predictor on seeds 1000-1019 at each of ``--delays``::
+
+    python -m benchmarks.marl_runs torchrl --time-limit 1200
+    python -m benchmarks.marl_runs torchrl --residual none --time-limit 900
 
 ``--quick`` runs two tiny iterations (short episodes, small batches) and writes
 ``<name>_quick.*``: a check that the pipeline works, not a measurement.
@@ -110,9 +120,10 @@ def _summary(rows: list[dict[str, float]], k: int = 5) -> dict[str, Any]:
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m benchmarks.marl_runs", description=__doc__.split("\n\n")[0],
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("library", choices=("benchmarl", "rllib"))
-    p.add_argument("--algorithm", default=None, help="benchmarl: mappo (default) or ippo; rllib: ppo")
-    p.add_argument("--scenario", default="keep-v1")
+    p.add_argument("library", choices=("benchmarl", "rllib", "torchrl"))
+    p.add_argument("--algorithm", default=None,
+                   help="benchmarl: mappo (default) or ippo; rllib: ppo; torchrl: mappo")
+    p.add_argument("--scenario", default=None, help="default keep-v1 (torchrl: keep-v2)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--iterations", type=int, default=1000, help="at most this many iterations")
     p.add_argument("--time-limit", type=float, default=900.0,
@@ -125,8 +136,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--epochs", type=int, default=5)
     p.add_argument("--lr", type=float, default=3e-4)
     p.add_argument("--std-init", type=float, default=STD_INIT, help="initial action std")
-    p.add_argument("--eval-seeds", type=int, nargs=2, default=(10000, 20), metavar=("FIRST", "COUNT"),
-                   help="deterministic evaluation of the final policy (benchmarl); COUNT 0: none")
+    p.add_argument("--eval-seeds", type=int, nargs=2, default=None, metavar=("FIRST", "COUNT"),
+                   help="deterministic evaluation of the final policy (benchmarl: default 10000 20; "
+                        "torchrl: 1000 20); COUNT 0: none")
+    p.add_argument("--residual", default=None, metavar="BASE",
+                   help="torchrl: learn a residual on the scripted BASE, or 'none' (plain MAPPO); "
+                        "default: the scenario recipe's residual")
+    p.add_argument("--delays", nargs="+", default=["none", "0.5", "1", "2", "4"],
+                   help="torchrl: delays (s, or none) of the evaluation")
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                    help="EnvConfig fields on top of the learnable interface")
     p.add_argument("--out", type=Path, default=OUT)
@@ -141,10 +158,21 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     from baselines.learning.threads import set_torch_threads
     from uuv_env.integrations import parse_fields
 
-    algo = args.algorithm or ("mappo" if args.library == "benchmarl" else "ppo")
+    algo = args.algorithm or ("ppo" if args.library == "rllib" else "mappo")
     if args.library == "rllib" and algo != "ppo":
         raise SystemExit(f"--algorithm {algo}: rllib runs ppo only")
-    overrides = {**LEARNABLE, **parse_fields(args.set)}
+    if args.library == "torchrl" and algo != "mappo":
+        raise SystemExit(f"--algorithm {algo}: torchrl runs mappo only")
+    if args.library != "torchrl" and args.residual is not None:
+        raise SystemExit("--residual applies to torchrl only")
+    args.scenario = args.scenario or ("keep-v2" if args.library == "torchrl" else "keep-v1")
+    args.eval_seeds = args.eval_seeds or ((1000, 20) if args.library == "torchrl" else (10000, 20))
+    residual = None
+    if args.library == "torchrl":
+        residual, interface = _torchrl_interface(args.scenario, args.residual)
+        overrides = {**interface, **parse_fields(args.set)}
+    else:
+        overrides = {**LEARNABLE, **parse_fields(args.set)}
     if args.quick:
         overrides["max_cycles"] = 50
         args.iterations, args.eval_seeds = 2, (args.eval_seeds[0], 2)
@@ -157,15 +185,22 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         from benchmarks.marl_benchmarl import run
         result = run(args.scenario, algo, overrides, seeds, **settings)
         libs = ("benchmarl", "torchrl", "tensordict", "torch")
+    elif args.library == "torchrl":
+        from benchmarks.marl_torchrl import run
+        delays = [d if d == "none" else float(d) for d in args.delays]
+        result = run(args.scenario, overrides, seeds, residual=residual, delays=delays, **settings)
+        libs = ("torchrl", "tensordict", "torch")
     else:
         from benchmarks.marl_rllib import run
         result = run(args.scenario, overrides, **settings)
         libs = ("ray", "torch", "gymnasium")
     rows = result.pop("rows")
-    name = (args.name or f"{args.library}_{algo}_{args.scenario}".replace("-", "_")) + \
+    kind = "" if args.library != "torchrl" else ("_plain" if residual is None else f"_residual_{residual.base}")
+    name = (args.name or f"{args.library}_{algo}_{args.scenario}{kind}".replace("-", "_")) + \
         ("_quick" if args.quick else "")
     args.out.mkdir(parents=True, exist_ok=True)
-    baseline = None if args.quick else _consensus(args.scenario, seeds or range(10000, 10020))
+    baseline = None if args.quick or args.library == "torchrl" else \
+        _consensus(args.scenario, seeds or range(10000, 10020))
     title = f"{args.library} {algo.upper()} on {args.scenario}, seed {args.seed}"
     write_curves(rows, args.out / name, title, baseline)
     payload = {"command": "python -m benchmarks.marl_runs " + " ".join(sys.argv[1:] if argv is None else argv),
@@ -176,10 +211,34 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
                "iterations": rows}
     (args.out / f"{name}.json").write_text(json.dumps(payload, indent=1, default=float) + "\n")
     last = rows[-1] if rows else {}
+    evaluation = result.get("evaluation", {})
     print(f"{name}: {len(rows)} iterations, {last.get('timesteps', 0):,} timesteps, "
           f"{last.get('wall_time_s', 0.0):.0f} s; summary {payload['summary']}; "
-          f"evaluation {result.get('evaluation', {}).get('formation_error_mean')}", flush=True)
+          f"evaluation {evaluation.get('formation_error_mean')}", flush=True)
+    for row in evaluation.get("rows", ()):
+        print(f"  {row['policy']:<28} {row['delay']:<5} {row['formation_error_mean']:.3f} "
+              f"+- {row['formation_error_mean_ci95']:.3f} m, formed {row['formed_count']}/"
+              f"{row['episodes']}, collisions {row['collisions_total']:g}", flush=True)
     return payload
+
+
+def _torchrl_interface(scenario: str, base: str | None) -> tuple[Any, dict[str, Any]]:
+    """The residual spec (None: plain) and env interface of a torchrl run on ``scenario``: the
+    SB3 recipe's overrides and residual; a plain run gets the plain recipes' ``accel_max``."""
+    from baselines.learning.recipes import recipe_for
+    from baselines.learning.residual import ResidualSpec
+
+    recipe = recipe_for(scenario)
+    interface = dict(recipe.overrides) if recipe else dict(LEARNABLE)
+    spec = dict(recipe.residual) if recipe and recipe.residual else None
+    if base is not None:
+        spec = None if base == "none" else {**(spec or {"scale": 0.08}), "base": base}
+    if spec is None:
+        interface["accel_max"] = LEARNABLE["accel_max"]
+    try:
+        return ResidualSpec.from_dict(spec), interface
+    except ValueError as e:
+        raise SystemExit(f"--residual: {e}") from None
 
 
 if __name__ == "__main__":
