@@ -100,3 +100,21 @@ def test_tiny_run_each_algorithm(algorithm, batched, tmp_path):
 def test_bad_algorithm_is_rejected():
     with pytest.raises(ValueError, match="'qmix' is unknown"):
         make_experiment("keep-v0", "qmix")
+
+
+def test_core_factory_reaches_the_batched_environments():
+    """Catches the task's ``core_factory`` not reaching the vectorised env BenchMARL builds
+    (it would silently train on ``make_core``), and a factory accepted where it cannot apply."""
+    from uuv_env.decision import make_core
+
+    calls = []
+
+    def factory(config, num_envs):
+        calls.append(num_envs)
+        return make_core(config, num_envs)
+
+    task = UUVTask.KEEP_V1.get_task({"max_cycles": 20}, core_factory=factory)
+    env = task.get_env_fun(3, True, 0, "cpu")()
+    assert calls == [3] and env.core.num_envs == 3
+    with pytest.raises(ValueError, match="core_factory needs batched=True"):
+        UUVTask.KEEP_V1.get_task({"batched": False, "scale_observations": False}, core_factory=factory)
