@@ -70,14 +70,16 @@ def ci95(values: Sequence[float]) -> tuple[float, float]:
 
 def write_curves(rows: list[dict[str, float]], path: Path, title: str,
                  baseline: float | None = None) -> tuple[Path, Path]:
-    """``path.csv`` and ``path.png`` (formation error vs timesteps and vs wall time)."""
+    """``path.csv`` (every row) and ``path.png`` (formation error vs timesteps and vs wall time,
+    of the rows in which episodes ended)."""
     csv_path, png_path = path.with_suffix(".csv"), path.with_suffix(".png")
     with csv_path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_KEYS)
         for row in rows:
             w.writerow([row.get(k, "") for k in CSV_KEYS])
-    plot_error_curves(rows, png_path, [("formation_error_mean", "episode mean", {}),
+    ended = [r for r in rows if r.get("episodes", 1) > 0]  # the others have no error to plot
+    plot_error_curves(ended, png_path, [("formation_error_mean", "episode mean", {}),
                                        ("formation_error", "episode end", dict(lw=0.8, alpha=0.7))],
                       baseline, title, ylabel="formation error of training episodes (m)",
                       timesteps_label="timesteps (env steps x vehicles)")
@@ -201,7 +203,8 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     args.out.mkdir(parents=True, exist_ok=True)
     baseline = None if args.quick or args.library == "torchrl" else \
         _consensus(args.scenario, seeds or range(10000, 10020))
-    title = f"{args.library} {algo.upper()} on {args.scenario}, seed {args.seed}"
+    what = f"{algo.upper()} residual on {residual.base}" if residual is not None else algo.upper()
+    title = f"{args.library} {what} on {args.scenario}, seed {args.seed}"
     write_curves(rows, args.out / name, title, baseline)
     payload = {"command": "python -m benchmarks.marl_runs " + " ".join(sys.argv[1:] if argv is None else argv),
                "library": args.library, "algorithm": algo, "scenario": args.scenario,
