@@ -183,11 +183,17 @@ def _load_lazy_imports() -> None:
     ``np.<name>`` when its CPU target first loads (with the default backend, inside a traced
     rollout, where they are wrappers without a ufunc's attributes), and importing scipy calls
     ``np.log`` and others that no rollout computes (the exact planner and the PSK bit-error rate
-    import it on first call: a case run before any other in the process recorded them)."""
+    import it on first call: a case run before any other in the process recorded them). The
+    kernels' CPU probes (``uuv_env/kernels/probe.py``, cached) compute ``np.log1p`` and others on
+    their first call, which is inside the first traced rollout that plans its stages."""
     try:
         import numba.np.npyimpl  # noqa: F401  (registers the ufuncs on import)
     except ImportError:  # no numba: the numpy backend, nothing to load
         pass
+    else:
+        from uuv_env.kernels import probe
+
+        probe.complex_rounding(), probe.libm_matches(), probe.log1p_matches()
     for module in ("scipy.optimize", "scipy.special"):  # uuv_env/planning.py, uuv_env/acoustics.py
         importlib.import_module(module)
 
