@@ -252,7 +252,7 @@ def run(scenario: str, overrides: dict[str, Any], eval_seeds: Sequence[int], *, 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)  # the env needs no InitTracker (no RNN)
         collector = Collector(env, actor, frames_per_batch=frames, total_frames=frames * iterations)
-    # SB3 standardises the advantages over all (step, vehicle) samples of a minibatch, as here
+    # SB3 standardises the advantages over all (step, vehicle) samples of a minibatch, as this loss does
     warnings.filterwarnings("ignore", message="You requested advantage normalization")
     rows: list[dict[str, float]] = []
     start, env_steps, stopped = time.perf_counter(), 0, "iterations"

@@ -189,7 +189,7 @@ def test_the_kept_ranging_draws_follow_the_episodes():
     from uuv_env.kernels import probe
 
     if not probe.log1p_matches():
-        pytest.skip("the kernel adds numpy's draws here (the C library's log1p differs)")
+        pytest.skip("on this machine the kernel adds numpy's draws (the C library's log1p differs)")
     records = {}
     for backend in ("numpy", "numba"):
         core = Core(make_config("keep-v2", backend=backend, max_cycles=12, packet_loss=0.4), num_envs=3)

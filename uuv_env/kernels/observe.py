@@ -165,7 +165,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     field sits (:class:`KernelOffsets`); ``k``, ``n_ob``: neighbour and obstacle blocks;
     ``own_ex``, ``own_ey`` (B, N): the own block's slot error; ``flags``: :class:`KernelFlags`;
     ``noise_x``, ``noise_y`` (B, N, N-1) float32: the ranging noise of every neighbour block
-    (with ``draw`` drawn here instead from ``comm_key``, ``episode`` (B,) and ``sigma``);
+    (with ``draw`` drawn in the kernel instead from ``comm_key``, ``episode`` (B,) and ``sigma``);
     ``sonar``: the obstacle blocks come from the sonar's memory ``seen`` (B, N, K) and ``centre``
     (B, N, K, 2) as :meth:`uuv_env.sonar.Sonar.block` builds them. With ``send_time``
     (``ranging_time="send"``) the position is taken relative to the receiver's own broadcast of
@@ -173,7 +173,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     through messages) the design offset is ``delta`` (B, N, 2) rotated by each receiver's plan
     heading ``turn`` (B, N, 2: cos, sin as numpy's ``exp(1j h)``), and ``plan_fields``
     (B, N, N-1, 6) are the broadcast plan of every neighbour block, world frame; with ``bank``
-    the broadcast plan is evaluated here from the reference bank's ``table`` (``period``,
+    the broadcast plan is evaluated in the kernel from the reference bank's ``table`` (``period``,
     ``steps``: its grid, :mod:`uuv_env.kernels.plan_bank`) and ``plan_fields`` is not read.
     With ``use_cache`` the drawn noise is kept between calls: ``cache_v`` (B, N, N-1, 2) float32
     holds the draw of the send step ``cache_h`` (B, N, N-1) int64 of each neighbour block, valid
@@ -243,7 +243,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     blk = j if j < i else j - 1
                     if draw and use_cache and cache_h[b, i, blk] == h:  # drawn before: read back
                         nx, ny = cache_v[b, i, blk, 0], cache_v[b, i, blk, 1]
-                    elif draw:  # the numpy function's draw, here (uuv_env/kernels/noise.py)
+                    elif draw:  # the numpy function's draw, in the kernel (uuv_env/kernels/noise.py)
                         nx, ny = ranging_draw(comm_key[b], episode[b], h, i * (n - 1) + blk, sigma)
                         if use_cache:
                             cache_h[b, i, blk] = h

@@ -3,7 +3,7 @@
 numpy's complex multiply ``(ar + i ai)(br + i bi)`` is, in builds whose SIMD loops use fused
 multiply-adds (x86-64 with AVX2/AVX-512, for example), ``re = fma(ar, br, -(ai bi))`` and
 ``im = fma(ar, bi, ai br)``; on other builds the plain ``ar br - ai bi`` and ``ar bi + ai br``.
-The observation kernel reproduces either, chosen here by multiplying a fixed set of numbers with
+The observation kernel reproduces either, chosen by multiplying a fixed set of numbers with
 numpy and comparing bit for bit. If neither formula reproduces numpy, :func:`complex_rounding`
 returns None and the observation stage keeps its numpy implementation. :func:`libm_matches`
 checks the same for ``cos``, ``sin`` and ``hypot``, :func:`log1p_matches` for ``log1p`` (the
