@@ -80,8 +80,9 @@ from uuv_env.scenarios import get_scenario
 from baselines.evaluation.comm_grid import CommSetting, comm_settings, consensus_margin
 from baselines.evaluation.plots import (METRICS, error_row, has_reform_event, planner_report, terminal_report,
                                        table_rows, write_outputs)
+from baselines.evaluation.policy_specs import ALL_PLANNERS, PolicySpec, resolve_policies, with_learned_planners
 from baselines.scripted.base import BatchPolicy, RandomPolicy, run_batched
-from baselines.learning.sb3_policy import SB3Policy, find_models, learning_budget, load_model, sb3_label
+from baselines.learning.sb3_policy import SB3Policy, find_models, learning_budget, load_model
 from baselines.learning.command_line import add_debug_argument, run_command
 from baselines.learning.threads import add_threads_argument, threads_from_command_line
 
@@ -99,18 +100,6 @@ DEFAULT_DELAYS = ("none", "0.5", "1", "2", "4", "default")
 FIRST_SEED = 1000
 PLANNER_MAX_CYCLES = 2400
 REPO = Path(__file__).resolve().parents[2]
-ALL_PLANNERS = ("exact", "iaco", "iaco-2opt", "aco", "pso", "greedy", "fixed")
-
-
-@dataclass(frozen=True)
-class PolicySpec:
-    """A policy of the grid: ``kind`` is "random", "consensus", "consensus-bare" or "sb3"."""
-
-    label: str
-    kind: str
-    planner: str | None = None
-    path: Path | None = None
-    scenario: str | None = None  # sb3: the scenario it was trained on
 
 
 @dataclass
@@ -178,49 +167,6 @@ class _PlanRecorder:
         result = self.inner.plan(positions, task, rng)
         self.costs.append(float(result.cost))
         return result
-
-
-def _sb3_spec(path: Path) -> PolicySpec:
-    label, scenario = sb3_label(path)
-    return PolicySpec(label, "sb3", path=path, scenario=scenario)
-
-
-def resolve_policies(specs: Sequence[str], scenarios: Sequence[str],
-                     models_dir: Path = Path("models")) -> tuple[list[PolicySpec], list[str]]:
-    """Parse policy names (see the module docstring) into specs; returns (specs, notes)."""
-    out: list[PolicySpec] = []
-    notes: list[str] = []
-    for s in specs:
-        if s == "random":
-            out.append(PolicySpec("random", "random"))
-        elif s.partition(":")[0] in ("consensus", "scripted", "consensus-bare", "pinning", "predictor"):
-            head, _, planner = s.partition(":")
-            kind = "consensus" if head == "scripted" else head
-            out.append(PolicySpec(s, kind, planner=planner or None))
-        elif s == "models":
-            for sc in scenarios:
-                runs = find_models(models_dir / sc)
-                ckpts = sorted((models_dir / sc).glob("checkpoints/step_*"), key=lambda p: p.name)
-                if not runs:
-                    notes.append(f"no SB3 models found in {models_dir / sc}/: skipped" + (
-                        f" (training in progress? latest checkpoint {ckpts[-1]}: pass it to "
-                        "--policies to evaluate it)" if ckpts else ""))
-                out += [_sb3_spec(r) for r in runs]
-        elif s.endswith(".zip") and Path(s).is_file():
-            out.append(_sb3_spec(Path(s)))
-        else:
-            runs = find_models(Path(s))
-            if not runs:
-                raise ValueError(f"policy {s!r}: not random, consensus[:planner], pinning[:planner], "
-                                 "predictor[:planner], "
-                                 "models, an SB3 .zip, or a directory holding baselines.learning.train model "
-                                 "folders "
-                                 "(model.json + config.json, or legacy model.zip + config.json)")
-            out += [_sb3_spec(r) for r in runs]
-    for spec in out:
-        if spec.kind == "sb3" and spec.scenario is not None and spec.scenario not in scenarios:
-            notes.append(f"{spec.label} was trained on {spec.scenario}, not in the grid: skipped")
-    return out, notes
 
 
 # ------------------------------------------------------------------ running
@@ -330,26 +276,6 @@ def _progress(items: list, enabled: bool):
 
 def _plans(scenario: str) -> bool:
     return has_reform_event(scenario)
-
-
-def with_learned_planners(specs: Sequence[PolicySpec], planners: Sequence[str]) -> list[PolicySpec]:
-    """Every learned (SB3) spec once per planner of ``planners`` (labelled ``"<label> [P]"``;
-    the planner assigns the slots the learned agent is then scored against, as for
-    ``consensus:P``); other specs unchanged. No planners: ``specs`` as given."""
-    if not planners:
-        return list(specs)
-    out: list[PolicySpec] = []
-    for spec in specs:
-        if spec.kind != "sb3":
-            out.append(spec)
-            continue
-        for planner in planners:
-            if planner not in ALL_PLANNERS:
-                raise ValueError(f"learned_planners: {planner!r} is not a planner; expected one of "
-                                 f"{', '.join(ALL_PLANNERS)}")
-            out.append(PolicySpec(f"{spec.label} [{planner}]", "sb3", planner=planner, path=spec.path,
-                                  scenario=spec.scenario))
-    return out
 
 
 def _applies(spec: PolicySpec, scenario: str, specs: Sequence[PolicySpec], notes: list[str]) -> bool:
