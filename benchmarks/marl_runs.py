@@ -26,6 +26,11 @@ it evaluates the final policy beside the predictor on seeds 1000-1019 at each of
     python -m benchmarks.marl_runs torchrl --time-limit 1200
     python -m benchmarks.marl_runs torchrl --residual none --time-limit 900
 
+``benchmarl`` on a v2 scenario (or with ``--residual``) runs on the same interface, residual and
+evaluation as ``torchrl``; the residual MAPPO starts from a zero mean action (the predictor)::
+
+    python -m benchmarks.marl_runs benchmarl --scenario keep-v2 --time-limit 1020
+
 ``--quick`` runs two tiny iterations (short episodes, small batches) and writes
 ``<name>_quick.*``: a check that the pipeline works, not a measurement.
 """
@@ -142,10 +147,10 @@ def _parser() -> argparse.ArgumentParser:
                    help="deterministic evaluation of the final policy (benchmarl: default 10000 20; "
                         "torchrl: 1000 20); COUNT 0: none")
     p.add_argument("--residual", default=None, metavar="BASE",
-                   help="torchrl: learn a residual on the scripted BASE, or 'none' (plain MAPPO); "
-                        "default: the scenario recipe's residual")
+                   help="torchrl, benchmarl: learn a residual on the scripted BASE, or 'none' (plain); "
+                        "default: the scenario recipe's residual (benchmarl: on v2 scenarios)")
     p.add_argument("--delays", nargs="+", default=["none", "0.5", "1", "2", "4"],
-                   help="torchrl: delays (s, or none) of the evaluation")
+                   help="torchrl, benchmarl on the recipe interface: delays (s, or none) of the evaluation")
     p.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
                    help="EnvConfig fields on top of the learnable interface")
     p.add_argument("--out", type=Path, default=OUT)
@@ -165,13 +170,17 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         raise SystemExit(f"--algorithm {algo}: rllib runs ppo only")
     if args.library == "torchrl" and algo != "mappo":
         raise SystemExit(f"--algorithm {algo}: torchrl runs mappo only")
-    if args.library != "torchrl" and args.residual is not None:
-        raise SystemExit("--residual applies to torchrl only")
+    if args.library == "rllib" and args.residual is not None:
+        raise SystemExit("--residual applies to torchrl and benchmarl only")
     args.scenario = args.scenario or ("keep-v2" if args.library == "torchrl" else "keep-v1")
-    args.eval_seeds = args.eval_seeds or ((1000, 20) if args.library == "torchrl" else (10000, 20))
+    # torchrl, and benchmarl on a v2 scenario or with --residual: the scenario recipe's interface
+    per_delay = args.library == "torchrl" or (args.library == "benchmarl" and (
+        args.residual is not None or args.scenario.endswith("-v2")))
+    args.eval_seeds = args.eval_seeds or ((1000, 20) if per_delay else (10000, 20))
     residual = None
-    if args.library == "torchrl":
-        residual, interface = _torchrl_interface(args.scenario, args.residual)
+    delays = [d if d == "none" else float(d) for d in args.delays]
+    if per_delay:
+        residual, interface = _recipe_interface(args.scenario, args.residual)
         overrides = {**interface, **parse_fields(args.set)}
     else:
         overrides = {**LEARNABLE, **parse_fields(args.set)}
@@ -185,11 +194,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     seeds = list(range(args.eval_seeds[0], args.eval_seeds[0] + args.eval_seeds[1]))
     if args.library == "benchmarl":
         from benchmarks.marl_benchmarl import run
-        result = run(args.scenario, algo, overrides, seeds, **settings)
+        result = run(args.scenario, algo, overrides, seeds, residual=residual,
+                     delays=delays if per_delay else None, **settings)
         libs = ("benchmarl", "torchrl", "tensordict", "torch")
     elif args.library == "torchrl":
         from benchmarks.marl_torchrl import run
-        delays = [d if d == "none" else float(d) for d in args.delays]
         result = run(args.scenario, overrides, seeds, residual=residual, delays=delays, **settings)
         libs = ("torchrl", "tensordict", "torch")
     else:
@@ -197,11 +206,11 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
         result = run(args.scenario, overrides, **settings)
         libs = ("ray", "torch", "gymnasium")
     rows = result.pop("rows")
-    kind = "" if args.library != "torchrl" else ("_plain" if residual is None else f"_residual_{residual.base}")
+    kind = "" if not per_delay else ("_plain" if residual is None else f"_residual_{residual.base}")
     name = (args.name or f"{args.library}_{algo}_{args.scenario}{kind}".replace("-", "_")) + \
         ("_quick" if args.quick else "")
     args.out.mkdir(parents=True, exist_ok=True)
-    baseline = None if args.quick or args.library == "torchrl" else \
+    baseline = None if args.quick or per_delay else \
         _consensus(args.scenario, seeds or range(10000, 10020))
     what = f"{algo.upper()} residual on {residual.base}" if residual is not None else algo.upper()
     title = f"{args.library} {what} on {args.scenario}, seed {args.seed}"
@@ -225,9 +234,10 @@ def main(argv: Sequence[str] | None = None) -> dict[str, Any]:
     return payload
 
 
-def _torchrl_interface(scenario: str, base: str | None) -> tuple[Any, dict[str, Any]]:
-    """The residual spec (None: plain) and env interface of a torchrl run on ``scenario``: the
-    SB3 recipe's overrides and residual; a plain run gets the plain recipes' ``accel_max``."""
+def _recipe_interface(scenario: str, base: str | None) -> tuple[Any, dict[str, Any]]:
+    """The residual spec (None: plain) and env interface of a torchrl run (or a benchmarl run on
+    the recipe interface) on ``scenario``: the SB3 recipe's overrides and residual; a plain run
+    gets the plain recipes' ``accel_max``."""
     from baselines.learning.recipes import recipe_for
     from baselines.learning.residual import ResidualSpec
 

@@ -141,7 +141,8 @@ class TorchRLPolicy(BatchPolicy):
     accel_max, -1, 1)`` returned, what the residual core feeds the plant.
 
     Args:
-        net: the trained :class:`SharedActor`.
+        net: the trained :class:`SharedActor`, or any module mapping the scaled observations
+            (B, N, D) to a tuple whose first entry is the deterministic action (B, N, 2).
         trained: the training EnvConfig (its ``decision_steps`` are the hold).
         residual: the residual spec, or None (plain policy).
         label: the name in the evaluation rows.
@@ -206,9 +207,11 @@ def _ended(batch: TensorDictBase, key: str) -> tuple[float, int]:
 
 
 def evaluate(net: SharedActor, trained: EnvConfig, residual: ResidualSpec | None, seeds: Sequence[int],
-             delays: Sequence[Any], overrides: dict[str, Any] | None = None) -> dict[str, Any]:
-    """The actor (deterministic) and the predictor on ``seeds`` at each of ``delays``."""
-    label = "MAPPO residual on " + residual.base if residual is not None else "MAPPO"
+             delays: Sequence[Any], overrides: dict[str, Any] | None = None,
+             algorithm: str = "MAPPO") -> dict[str, Any]:
+    """The actor (deterministic) and the predictor on ``seeds`` at each of ``delays``; ``net`` as
+    in :class:`TorchRLPolicy`, ``algorithm`` the name of its rows."""
+    label = f"{algorithm} residual on {residual.base}" if residual is not None else algorithm
     policy = TorchRLPolicy(net, trained, residual, label)
     rows = evaluate_policy(policy, trained.scenario, seeds=seeds, delays=delays, baselines=("predictor",),
                            overrides=overrides)

@@ -118,3 +118,50 @@ def test_core_factory_reaches_the_batched_environments():
     assert calls == [3] and env.core.num_envs == 3
     with pytest.raises(ValueError, match="core_factory needs batched=True"):
         UUVTask.KEEP_V1.get_task({"batched": False, "scale_observations": False}, core_factory=factory)
+
+
+def test_zeroed_residual_actor_is_the_predictor_exactly(tmp_path):
+    """Catches the residual MAPPO not starting from the predictor (last layer left random, the
+    scale or loss parameters not the zeroed tensors) or the evaluation adapter misreading
+    BenchMARL's policy: before any update its episodes must be the predictor's, seed for seed."""
+    import functools
+
+    from baselines.learning.recipes import recipe_for
+    from baselines.learning.residual import ResidualSpec, make_residual_core
+    from benchmarks.marl_benchmarl import DeterministicAction, zero_actor_output
+    from benchmarks.marl_torchrl import evaluate
+
+    spec = ResidualSpec("predictor")
+    overrides = {**recipe_for("keep-v2").overrides, "max_cycles": 40}
+    exp = make_experiment("keep-v2", "mappo", iterations=1, frames_per_batch=20, envs_per_worker=2,
+                          minibatch_size=10, epochs=1, std_init=0.2, num_cells=[8],
+                          save_folder=str(tmp_path),
+                          core_factory=functools.partial(make_residual_core, spec=spec), **overrides)
+    zero_actor_output(exp)
+    loss_params = exp.losses["uuv"].actor_network_params.flatten_keys()
+    last = [v for k, v in loss_params.items() if ".params.2." in k]  # the optimised tensors
+    assert len(last) == 2 and all(float(v.detach().abs().sum()) == 0.0 for v in last)
+    obs = torch.randn(3, 9, exp.observation_spec["uuv", "observation"].shape[-1])
+    assert float(DeterministicAction(exp.policy)(obs)[0].abs().max()) == 0.0
+    trained = UUVBatchedEnv("keep-v2", 1, **overrides).config
+    out = evaluate(DeterministicAction(exp.policy), trained, spec, [1000, 1001], [1.0], {"max_cycles": 40})
+    mine, predictor = out["rows"]
+    assert mine["policy"] == "MAPPO residual on predictor" and predictor["policy"] == "predictor"
+    torch.testing.assert_close(torch.tensor(mine["per_seed_formation_error_mean"]),
+                               torch.tensor(predictor["per_seed_formation_error_mean"]), rtol=1e-7, atol=0.0)
+
+
+def test_quick_keep_v2_run_is_the_residual_beside_the_predictor(tmp_path):
+    """Catches ``marl_runs benchmarl`` on keep-v2 leaving the recipe interface (accel_max 1,
+    delays 0-4 s, residual on the predictor) or the per-delay evaluation."""
+    import json
+
+    from benchmarks.marl_runs import main
+
+    main(["benchmarl", "--scenario", "keep-v2", "--quick", "--out", str(tmp_path), "--delays", "2"])
+    saved = json.loads((tmp_path / "benchmarl_mappo_keep_v2_residual_predictor_quick.json").read_text())
+    assert saved["residual"] == {"base": "predictor", "scale": 0.08}
+    assert saved["env_overrides"]["delay_range"] == [0.0, 4.0] and saved["env_overrides"]["accel_max"] == 1.0
+    rows = saved["evaluation"]["rows"]
+    assert [(r["policy"], r["delay"]) for r in rows] == [("MAPPO residual on predictor", "2s"),
+                                                         ("predictor", "2s")]

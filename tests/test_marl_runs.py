@@ -42,3 +42,8 @@ def test_write_curves(tmp_path):
 def test_bad_algorithm_for_rllib_exits():
     with pytest.raises(SystemExit, match="rllib runs ppo only"):
         main(["rllib", "--algorithm", "mappo"])
+
+
+def test_residual_for_rllib_exits():
+    with pytest.raises(SystemExit, match="torchrl and benchmarl only"):
+        main(["rllib", "--residual", "predictor"])
