@@ -47,6 +47,7 @@ from torchrl.modules import IndependentNormal, ProbabilisticActor, ValueOperator
 from torchrl.objectives import ClipPPOLoss, ValueEstimators
 
 from baselines.evaluation.policy_eval import evaluate_policy
+from baselines.learning.loaded import DecisionHold, residual_base
 from baselines.learning.residual import ResidualSpec, make_residual_core
 from baselines.scripted.base import BatchPolicy
 from uuv_env.config import EnvConfig
@@ -155,8 +156,7 @@ class TorchRLPolicy(BatchPolicy):
         self.config = trained.with_overrides(decision_period=None, shaping="none")
         self.base: BatchPolicy | None = None
         self.gain = 0.0
-        self._calls: np.ndarray | None = None
-        self._held: np.ndarray | None = None
+        self.hold = DecisionHold(self.decision_steps)
         self.bind(self.config)
 
     def bind(self, config: EnvConfig) -> None:
@@ -166,36 +166,26 @@ class TorchRLPolicy(BatchPolicy):
                              f"a decision period (got decision_period={config.decision_period!r})")
         self.scaler = Scaler(Core(config, num_envs=1), True)
         if self.residual is not None:
-            from baselines.scripted.registry import make_policy
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")  # beyond the delay margin the baseline warns
-                self.base = make_policy(self.residual.base, config)
-            self.gain = self.residual.scale / config.accel_max
+            self.base, self.gain = residual_base(self.residual, config)
         self.config = config
 
     def reset(self, seed: Any = None, mask: np.ndarray | None = None) -> None:
         if self.base is not None:
             self.base.reset(seed, mask)
-        if mask is None or self._calls is None:
-            self._calls = self._held = None
-        else:
-            self._calls[np.asarray(mask, bool)] = 0
+        self.hold.reset(mask)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
-        b, n = obs.shape[:2]
-        if self._calls is None or self._calls.shape[0] != b:
-            self._calls, self._held = np.zeros(b, np.int64), np.zeros((b, n, 2))
-        due = self._calls % self.decision_steps == 0
+        hold = self.hold
+        due = hold.due(*obs.shape[:2])
         if due.any():
             x = torch.as_tensor(self.scaler.observation(obs))
             with torch.no_grad():
                 mean = self.net(x)[0].numpy().astype(np.float64)
-            self._held[due] = np.clip(mean, -1.0, 1.0)[due]
-        self._calls += 1
+            hold.held[due] = np.clip(mean, -1.0, 1.0)[due]
+        hold.advance()
         if self.base is None:
-            return self._held.copy()
-        return np.clip(self.base.act_batch(obs) + self.gain * self._held, -1.0, 1.0)
+            return hold.held.copy()
+        return np.clip(self.base.act_batch(obs) + self.gain * hold.held, -1.0, 1.0)
 
 
 def _ended(batch: TensorDictBase, key: str) -> tuple[float, int]:

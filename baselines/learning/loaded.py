@@ -45,7 +45,46 @@ from baselines.scripted.base import BatchPolicy, SeedLike
 from baselines.learning.residual import ResidualSpec, residual_of
 from baselines.learning.sb3_policy import SB3Policy, load_model
 
-__all__ = ["LoadedPolicy", "load_policy"]
+__all__ = ["LoadedPolicy", "load_policy", "DecisionHold", "residual_base"]
+
+
+def residual_base(residual: ResidualSpec, config: EnvConfig) -> tuple[BatchPolicy, float]:
+    """The scripted base of ``residual`` built for ``config`` and the gain that turns the learned
+    action into normalised acceleration (``scale / accel_max``)."""
+    from baselines.scripted.registry import make_policy
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # beyond the delay margin the baseline warns
+        base = make_policy(residual.base, config)
+    return base, residual.scale / config.accel_max
+
+
+class DecisionHold:
+    """The learned action held between decisions, per environment: every ``steps``-th call of an
+    environment (the first after its reset included) is a decision.
+
+    ``due(b, n)`` gives the (B,) environments deciding at this call (allocating for a new batch
+    size), ``held`` (B, N, 2) is then written for them, and ``advance()`` ends the call."""
+
+    def __init__(self, steps: int) -> None:
+        self.steps = int(steps)
+        self.calls: np.ndarray | None = None
+        self.held: np.ndarray | None = None
+
+    def reset(self, mask: np.ndarray | None = None) -> None:
+        """New episodes in ``mask`` (default all): their next call is a decision."""
+        if mask is None or self.calls is None:
+            self.calls = self.held = None
+        else:
+            self.calls[np.asarray(mask, bool)] = 0
+
+    def due(self, b: int, n: int) -> np.ndarray:
+        if self.calls is None or self.calls.shape[0] != b:
+            self.calls, self.held = np.zeros(b, np.int64), np.zeros((b, n, 2))
+        return self.calls % self.steps == 0
+
+    def advance(self) -> None:
+        self.calls += 1
 
 
 class LoadedPolicy(BatchPolicy):
@@ -83,8 +122,7 @@ class LoadedPolicy(BatchPolicy):
         self.config: EnvConfig = default
         self.base: BatchPolicy | None = None
         self.gain = 0.0
-        self._calls: np.ndarray | None = None
-        self._held: np.ndarray | None = None
+        self.hold = DecisionHold(self.decision_steps)
         self.bind(config if config is not None else default)
 
     # ------------------------------------------------------------------ configuration
@@ -106,12 +144,7 @@ class LoadedPolicy(BatchPolicy):
                                  "residual policy acts every control period and holds its learned "
                                  "part itself: run it on policy.config (decision_period=None)")
             if self.base is None or config != self.config:
-                from baselines.scripted.registry import make_policy
-
-                with warnings.catch_warnings():
-                    warnings.simplefilter("ignore")  # beyond the delay margin the baseline warns
-                    self.base = make_policy(self.residual.base, config)
-                self.gain = self.residual.scale / config.accel_max
+                self.base, self.gain = residual_base(self.residual, config)
         self.config = config
 
     def with_overrides(self, **overrides: Any) -> LoadedPolicy:
@@ -125,23 +158,19 @@ class LoadedPolicy(BatchPolicy):
         starts a new decision."""
         if self.base is not None:
             self.base.reset(seed, mask)
-        if mask is None or self._calls is None:
-            self._calls = self._held = None
-        else:
-            self._calls[np.asarray(mask, bool)] = 0
+        self.hold.reset(mask)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         if self.residual is None:
             return self.learned.act_batch(obs)
         b, n = obs.shape[:2]
-        if self._calls is None or self._calls.shape[0] != b:
-            self._calls, self._held = np.zeros(b, np.int64), np.zeros((b, n, 2))
+        hold = self.hold
+        due = hold.due(b, n)
         base = self.base.act_batch(obs)
-        due = self._calls % self.decision_steps == 0
         if due.any():  # the whole batch, as ResidualCore's learner sees it
-            self._held[due] = self.learned.act_batch(obs)[due]
-        self._calls += 1
-        return np.clip(base + self.gain * self._held, -1.0, 1.0)
+            hold.held[due] = self.learned.act_batch(obs)[due]
+        hold.advance()
+        return np.clip(base + self.gain * hold.held, -1.0, 1.0)
 
     def __repr__(self) -> str:
         return f"LoadedPolicy({self.label!r}, decision_steps={self.decision_steps})"
