@@ -25,6 +25,22 @@ minus the carried slot velocity. This is the standard remedy of the literature
 doi:10.3390/jmse10081141). On layouts without the broadcast plan (v1) the plan terms drop
 out (the own plan is current) and, with receive-time ranging, so does the odometry; without the
 design field (v0, where every vehicle observes its own slot error) it is leaders-only pinning.
+
+**Yaw damping.** The hand-point linearisation (``uuv_env.dynamics.hand_point_thrust``) leaves
+the heading as internal dynamics, and the default hull is directionally unstable (its Munk
+moment ``(m1 - m2) u v``) with a small yaw authority (25 N m, i.e. about 0.3 m/s^2 of lateral
+hand-point acceleration at ``L = 1`` m). In the turn reversals of keep-v2 the torque saturates
+and the heading of the outer vehicles falls into a limit cycle (yaw rate swinging +-0.3 rad/s,
+slot errors of several metres at zero delay). The predictor therefore adds to the lateral
+hand-point acceleration ``-k (r - r_c)``, where ``r`` is the vehicle's yaw rate and ``r_c`` the
+rate at which the commanded acceleration turns the hand point's velocity ``h'``:
+``r_c = (h' x a) / |h'|^2`` (``|h'|`` floored at 0.5 m/s). It damps the heading against the
+course the law asks for, not against turning, so the manoeuvres of the re-forming scenarios
+keep their pace. ``k = yaw_damping`` (m/s per rad/s, default :data:`YAW_DAMPING`); 0 gives the
+law without it. It acts only where the hand-point linearisation does (not on the finned hull,
+whose autopilot closes its own heading loop). Measured on keep-v2 with 20 seeds (1000-1019, no
+delay / 1 / 2 / 4 s): formed 18 / 16 / 16 / 11 without it, 20 / 20 / 20 / 16 with it; the
+sweep and the other scenarios: ``docs/baselines.md``, "Yaw damping".
 """
 
 from __future__ import annotations
@@ -37,20 +53,36 @@ from baselines.scripted.base import WorldObservation, decode_world, perp, rotate
 from baselines.scripted.information import freshest_leader, slot_turn_rate
 from baselines.scripted.slow_link import FAR_AWAY, SlowLinkConsensus
 
-__all__ = ["PredictorPinning", "ODOMETRY_STEPS"]
+__all__ = ["PredictorPinning", "ODOMETRY_STEPS", "YAW_DAMPING"]
 
 #: Control periods of own velocity history kept for dead reckoning (the observation's ages are
 #: clipped at ``EnvConfig.obs_age_limit``, 60 s = 600 periods by default).
 ODOMETRY_STEPS = 1024
 
+#: m/s per rad/s: lateral hand-point acceleration per unit of yaw rate off the commanded course
+#: rate (module docstring, "Yaw damping").
+YAW_DAMPING = 0.5
+
+#: m/s: floor of the hand-point speed in the commanded course rate
+_COURSE_SPEED_FLOOR = 0.5
+
 
 class PredictorPinning(SlowLinkConsensus):
     """Leaders-only pinning on the reconstructed present (module docstring). Arguments as
     :class:`baselines.scripted.slow_link.SlowLinkConsensus`; the design-change detector and
-    the slot-side avoidance are the same."""
+    the slot-side avoidance are the same.
 
-    def __init__(self, config, **kwargs) -> None:
+    Args:
+        yaw_damping: ``k`` of the yaw damping (module docstring), m/s per rad/s, >= 0; 0 turns
+            it off (the law as published before it).
+    """
+
+    def __init__(self, config, yaw_damping: float = YAW_DAMPING, **kwargs) -> None:
+        if not (isinstance(yaw_damping, (int, float)) and np.isfinite(yaw_damping) and yaw_damping >= 0):
+            raise ValueError(f"yaw_damping={yaw_damping!r}: expected a finite number >= 0 "
+                             "(m/s of lateral hand-point acceleration per rad/s)")
         super().__init__(config, **kwargs)
+        self.yaw_damping = float(yaw_damping)
         self.send_time = getattr(config, "ranging_time", "receive") == "send"
         self._track: np.ndarray | None = None  # (H, B, N, 2) dead-reckoned positions
         self._last_v: np.ndarray | None = None  # (B, N, 2) velocity at the last call
@@ -127,6 +159,21 @@ class PredictorPinning(SlowLinkConsensus):
         rate = np.where(own_ref[..., None], w.error_rate, w.velocity - sv_now)
         return replace(w, error=error, error_rate=rate, slot_velocity=sv_now, nb_slot_offset=off_now,
                        nb_position=nb_position)
+
+    def to_action(self, w: WorldObservation, acc_world: np.ndarray) -> np.ndarray:
+        """The hand-point acceleration with the yaw damping (module docstring) -> action."""
+        if self.yaw_damping and self.autopilot is None:
+            acc_world = acc_world + self.damp_yaw(w, acc_world)
+        return super().to_action(w, acc_world)
+
+    def damp_yaw(self, w: WorldObservation, acc_world: np.ndarray) -> np.ndarray:
+        """World acceleration (B, N, 2) ``-k (r - r_c)`` along the body y axis, ``r_c`` the
+        rate at which ``acc_world`` turns the hand point's velocity."""
+        side = perp(w.heading)
+        hand_v = w.velocity + (self.hand_length * w.r)[..., None] * side
+        speed2 = np.maximum(np.sum(hand_v * hand_v, axis=-1), _COURSE_SPEED_FLOOR ** 2)
+        course_rate = (hand_v[..., 0] * acc_world[..., 1] - hand_v[..., 1] * acc_world[..., 0]) / speed2
+        return -(self.yaw_damping * (w.r - course_rate))[..., None] * side
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
         if not self.layout.slot_offset:  # v0: every vehicle observes its own slot error now
