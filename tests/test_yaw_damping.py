@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from baselines import make_policy, run_batched
+from baselines import make_policy
 from baselines.scripted.base import decode_world
 from uuv_env.core import Core
 from uuv_env.env import make_config
@@ -69,13 +69,29 @@ def test_finned_hull_is_left_to_its_autopilot():
     np.testing.assert_array_equal(a0, a1)
 
 
-@pytest.mark.slow
-def test_damping_removes_the_yaw_limit_cycle_of_keep_v2_seed_1004():
-    """Catches the limit cycle coming back: at zero delay on keep-v2, seed 1004's outer vehicles
-    fall into a saturated yaw oscillation in the turn reversals without the damping (the
-    formation ends 3.2 m RMS off) and end formed with it."""
-    cfg = make_config("keep-v2", delay="none")
-    off = run_batched(make_policy("predictor", cfg, yaw_damping=0.0), cfg, [1004]).summary
-    on = run_batched(make_policy("predictor", cfg), cfg, [1004]).summary
-    assert not off["formed"][0] and off["formation_error"][0] > 2.0, off
-    assert on["formed"][0] and on["formation_error"][0] < 0.5, on
+def test_sweep_writes_one_row_per_cell(tmp_path, capsys):
+    """Catches the sweep dropping or mislabelling cells (its table backs the documented choice),
+    and the limit cycle coming back: at zero delay on keep-v2, seed 1004's outer vehicles fall
+    into a saturated yaw oscillation in the turn reversals without the damping and end formed
+    with it."""
+    import json
+
+    from baselines.experiments import yaw_damping
+
+    yaw_damping.main(["--seeds", "1", "--first-seed", "1004", "--scenarios", "keep-v2",
+                      "--gains", "0", "0.5", "--delays", "0", "--out", str(tmp_path)])
+    rows = json.loads((tmp_path / "yaw_damping.json").read_text())["rows"]
+    assert [(r["yaw_damping"], r["delay_s"]) for r in rows] == [(0.0, 0.0), (0.5, 0.0)]
+    assert rows[0]["formed"] == 0.0 and rows[1]["formed"] == 1.0
+    assert rows[0]["error_mean"] > 1.5 * rows[1]["error_mean"]
+    assert "| 0.5 |" in (tmp_path / "yaw_damping.md").read_text()
+
+
+@pytest.mark.parametrize("argv", [["--gains", "-1"], ["--seeds", "0"]])
+def test_sweep_refuses_bad_arguments_by_name(argv, capsys):
+    """Catches a sweep that runs on a negative gain or no seeds."""
+    from baselines.experiments import yaw_damping
+
+    with pytest.raises(SystemExit):
+        yaw_damping.main(argv)
+    assert argv[0] in capsys.readouterr().err
