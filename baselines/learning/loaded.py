@@ -27,7 +27,11 @@ decision phase.
 ``run_batched`` tells a policy its config through ``bind`` and this policy rebuilds the base
 for it, so ``run_batched(policy, policy.config.with_overrides(delay_time=1.0), seeds)`` is
 right; for the PettingZoo env use ``policy = policy.with_overrides(...)`` and build the env from
-``policy.config``.
+``policy.config``. A config whose observation size is not the model's is refused (a v2 model on
+a v1 scenario: 202 values against 154); ``baselines/learning/v1_adapter.py`` runs a v2 model
+on v1 through the hooks :meth:`LoadedPolicy.model_layout` and
+:meth:`LoadedPolicy.learned_observation` (the learned part reads an adapted observation, the
+scripted base the config's own).
 """
 
 from __future__ import annotations
@@ -130,11 +134,13 @@ class LoadedPolicy(BatchPolicy):
         """Run on ``config`` from now on: checks that the model fits it (observation size;
         a residual needs ``action_mode="accel"`` and no decision period) and rebuilds the
         residual's scripted base for it. ``run_batched`` calls this with its core's config."""
-        size = ObservationLayout.for_config(config).size
+        size = self.model_layout(config).size
         shape = getattr(self.model.observation_space, "shape", None)
         if shape is not None and tuple(shape) != (size,):
+            hint = "; a v2 model on a v1 scenario runs with baselines.learning.v1_adapter.load_on_v1" \
+                if self.trained_config.plan_source == "messages" != config.plan_source else ""
             raise ValueError(f"{self.label}: the model observes {tuple(shape)} values, the config "
-                             f"gives ({size},): run it on policy.config (or overrides of it)")
+                             f"gives ({size},): run it on policy.config (or overrides of it){hint}")
         if self.residual is not None:
             if config.action_mode != "accel":
                 raise ValueError(f"{self.label}: action_mode={config.action_mode!r}; a residual "
@@ -147,10 +153,20 @@ class LoadedPolicy(BatchPolicy):
                 self.base, self.gain = residual_base(self.residual, config)
         self.config = config
 
+    def model_layout(self, config: EnvConfig) -> ObservationLayout:
+        """The layout of the observations the model reads on ``config``: the config's own (an
+        adapter such as :class:`baselines.learning.v1_adapter.V1AdaptedPolicy` gives another)."""
+        return ObservationLayout.for_config(config)
+
+    def learned_observation(self, obs: np.ndarray) -> np.ndarray:
+        """What the model reads of observations ``obs`` (B, N, D) of the bound config: ``obs``
+        itself (an adapter builds another layout from it). Called once per ``act_batch``."""
+        return obs
+
     def with_overrides(self, **overrides: Any) -> LoadedPolicy:
         """A copy running on ``config.with_overrides(**overrides)`` (the model is shared)."""
-        return LoadedPolicy(self.model, self.vecnormalize, self.trained_config, self.residual,
-                            self.path, self.config.with_overrides(**overrides))
+        return type(self)(self.model, self.vecnormalize, self.trained_config, self.residual,
+                          self.path, self.config.with_overrides(**overrides))
 
     # ------------------------------------------------------------------ acting
     def reset(self, seed: SeedLike = None, mask: np.ndarray | None = None) -> None:
@@ -161,14 +177,15 @@ class LoadedPolicy(BatchPolicy):
         self.hold.reset(mask)
 
     def act_batch(self, obs: np.ndarray) -> np.ndarray:
+        seen = self.learned_observation(obs)
         if self.residual is None:
-            return self.learned.act_batch(obs)
+            return self.learned.act_batch(seen)
         b, n = obs.shape[:2]
         hold = self.hold
         due = hold.due(b, n)
-        base = self.base.act_batch(obs)
+        base = self.base.act_batch(obs)  # the scripted base reads the config's own observation
         if due.any():  # the whole batch, as ResidualCore's learner sees it
-            hold.held[due] = self.learned.act_batch(obs)[due]
+            hold.held[due] = self.learned.act_batch(seen)[due]
         hold.advance()
         return np.clip(base + self.gain * hold.held, -1.0, 1.0)
 
