@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.metadata
 import json
 import os
 import platform
@@ -33,11 +34,15 @@ def machine_info() -> dict[str, Any]:
         "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE"),
         "time_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
     }
-    for mod in ("scipy", "gymnasium", "pettingzoo", "stable_baselines3", "torch", "numba"):
+    # installed versions, read from the package metadata (no import: vmas would pull in torch);
+    # the peers of the speed comparisons included, None where not installed
+    for key, dist in (("scipy", "scipy"), ("gymnasium", "gymnasium"), ("pettingzoo", "pettingzoo"),
+                      ("stable_baselines3", "stable-baselines3"), ("torch", "torch"),
+                      ("numba", "numba"), ("vmas", "vmas"), ("mpe2", "mpe2")):
         try:
-            info[mod] = __import__(mod).__version__
-        except Exception:
-            info[mod] = None
+            info[key] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            info[key] = None
     return info
 
 
