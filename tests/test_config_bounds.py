@@ -89,17 +89,23 @@ def test_bounds_are_inclusive_where_documented():
     assert np.all(np.isfinite(space.high)) and all(np.all(np.isfinite(o)) for o in obs.values())
 
 
-@pytest.mark.parametrize("overrides", [
-    {}, {"delay": "acoustic"}, {"delay": "acoustic", "sound_speed": 10.0, "num_vehicles": 4},
-    {"delay": "constant", "delay_time": 7.3, "control_period": 0.2, "dt": 0.1},
+@pytest.mark.parametrize("scenario, overrides", [
+    ("keep-v0", {}), ("keep-v0", {"delay": "acoustic"}),
+    ("keep-v0", {"delay": "acoustic", "sound_speed": 10.0, "num_vehicles": 4}),
+    ("keep-v0", {"delay": "constant", "delay_time": 7.3, "control_period": 0.2, "dt": 0.1}),
+    ("keep-v2", {}), ("keep-v2", {"delay": "constant", "delay_time": 4.0}),
 ])
-def test_delay_ring_estimate_matches_the_core_allocation(overrides):
-    """Catches the memory estimate drifting from what uuv_env.core allocates (the ring and the
-    held-message copy), which would make the limit meaningless."""
-    cfg = make_config("keep-v0", **overrides)
+def test_delay_ring_estimate_matches_the_core_allocation(scenario, overrides):
+    """Catches the memory estimate drifting from what uuv_env.core allocates (the ring, the
+    held-message copy and, with send-time ranging, the receivers' send-time positions), which
+    would make the limit meaningless."""
+    cfg = make_config(scenario, **overrides)
     core = Core(cfg, 1)
     core.reset([0])
-    assert cfg.delay_ring_bytes() == core.channel.history.nbytes + core.channel.stale.nbytes
+    own = core.channel.stale_own
+    assert (cfg.ranging_time == "send") == (own is not None)
+    assert cfg.delay_ring_bytes() == (core.channel.history.nbytes + core.channel.stale.nbytes
+                                      + (0 if own is None else own.nbytes))
     assert cfg.delay_ring_bytes() <= DELAY_RING_LIMIT_BYTES
 
 

@@ -57,11 +57,14 @@ def ring_length(depth: int) -> int:
     return 1 << (int(depth) + RING_MARGIN - 1).bit_length()
 
 
-def ring_bytes(depth: int, n: int) -> int:
+def ring_bytes(depth: int, n: int, send_time: bool = False) -> int:
     """Bytes per environment of the ring (H x ``n`` messages) and of the copies of held
     messages older than it (``n`` x ``n`` messages): what :class:`AcousticChannel` allocates
-    as ``history`` and ``stale``."""
-    return (ring_length(depth) * n + n * n) * MESSAGE_WIDTH * np.dtype(np.complex64).itemsize
+    as ``history`` and ``stale``; with ``send_time`` (``EnvConfig.ranging_time="send"``) also
+    the receivers' positions at those messages' send times (``stale_own``, ``n`` x ``n``)."""
+    item = np.dtype(np.complex64).itemsize
+    own = n * n * item if send_time else 0
+    return (ring_length(depth) * n + n * n) * MESSAGE_WIDTH * item + own
 
 
 def message_pair(first: str, last: str | None = None) -> slice:

@@ -339,11 +339,12 @@ class EnvConfig:
     def delay_ring_bytes(self) -> float:
         """Bytes per environment of the channel's delayed-message ring and its copy of held
         messages older than the ring (:func:`uuv_env.channel.ring_bytes` of the deepest delay,
-        ``delay_steps_max + 1`` steps). A float: inf when the delay in control steps is beyond
-        any array size."""
+        ``delay_steps_max + 1`` steps, with the send-time positions of send-time ranging). A
+        float: inf when the delay in control steps is beyond any array size."""
         if not self.max_delay / float(self.control_period) < 2.0**50:
             return math.inf
-        return float(ring_bytes(self.delay_steps_max + 1, int(self.num_vehicles)))
+        return float(ring_bytes(self.delay_steps_max + 1, int(self.num_vehicles),
+                                send_time=self.ranging_time == "send"))
 
     def batch_bytes(self, num_envs: int) -> float:
         """Upper estimate of the peak memory of ``num_envs`` environments (:mod:`uuv_env.bounds`)."""
