@@ -257,3 +257,50 @@ def test_the_bank_evaluated_in_one_loop_is_the_numpy_bank():
             assert a.shape == c.shape and np.array_equal(a.view(np.uint64), c.view(np.uint64)), f
     if core.stage_backends["kinematics"] == "numba":
         assert core._references_now is bank_now
+
+
+@needs_numba
+def test_the_shared_broadcast_plans_and_the_drawn_blocks_are_the_single_evaluations():
+    """uuv_env/kernels/plan_bank.py's ``broadcast_kept`` gives ``broadcast_at``'s plan for send
+    steps that share a slot of its table (steps a ring length apart) and repeat, and
+    uuv_env/kernels/noise.py's ``ranging_draws`` gives ``ranging_draw``'s value of each block,
+    read back from the kept draws where the held message is the one drawn for; a prefetch
+    changes nothing it points at."""
+    import numba
+
+    from uuv_env.kernels._jit import prefetch
+    from uuv_env.kernels.noise import ranging_draw, ranging_draws
+    from uuv_env.kernels.plan_bank import broadcast_at, broadcast_kept
+
+    core = Core(make_config("keep-v2", backend="numpy"), num_envs=3)
+    core.reset(seeds=[1, 2, 3])
+    refs, period = core.references, core.config.control_period
+    kept_h, kept = np.full(16, -(2 ** 62), np.int64), np.zeros((16, 6))
+    got, want = np.empty(6), np.empty(6)
+    for h in (0, 16, 0, 5, refs.steps + 40, 5, 21, 21, refs.steps + 40):
+        broadcast_kept(refs.table, 1, np.int64(h), period, refs.steps, kept_h, kept, got)
+        broadcast_at(refs.table, 1, np.int64(h), period, refs.steps, want)
+        assert np.array_equal(got.view(np.uint8), want.view(np.uint8)), h
+    rng = np.random.default_rng(2)
+    n = 9
+    held = rng.integers(0, 50, (3, n, n)).astype(np.int32)
+    key = rng.integers(1, 2 ** 62, 3, dtype=np.uint64)
+    episode = np.array([0, 4, 9], np.int64)
+    cache_h, cache_v = np.full((3, n, n - 1), -(2 ** 62), np.int64), np.zeros((3, n, n - 1, 2), np.float32)
+    senders = np.array([0, 1, 2, 3, 5, 6, 7, 8], np.int64)
+    out = np.empty((8, 2), np.float32)
+    for use_cache in (True, True, False):  # drawn, read back, drawn again without the cache
+        ranging_draws(2, 4, 8, senders, held, key, episode, 0.3, cache_h, cache_v, use_cache, out)
+        for q, j in enumerate(senders):
+            blk = j if j < 4 else j - 1
+            want2 = ranging_draw(key[2], episode[2], np.int64(held[2, 4, j]), 4 * (n - 1) + blk, 0.3)
+            assert np.array_equal(out[q].view(np.uint32), np.array(want2, np.float32).view(np.uint32))
+    assert (cache_h[2, 4] == held[2, 4, senders]).all()
+
+    @numba.njit
+    def touched(a):
+        for i in range(a.shape[0]):
+            prefetch(a, (min(i + 2, a.shape[0] - 1), 0))
+        return a.sum()
+    a = np.arange(12.0).reshape(4, 3)[:, ::-1]  # a strided view
+    assert touched(a) == a.sum() and np.array_equal(a, np.arange(12.0).reshape(4, 3)[:, ::-1])

@@ -7,7 +7,7 @@ numpy path), and cached on disk in :func:`uuv_env.kernels.cache_dir` (a user cac
 so that an install into a read-only ``site-packages`` caches too; numba's own places are the
 fallback when it is not writable). The first compile in a process prints one line to stderr.
 The only fused multiply-add is the explicit :func:`fma`, used where numpy's own complex multiply
-fuses (:mod:`uuv_env.kernels.probe`).
+fuses (:mod:`uuv_env.kernels.probe`). :func:`prefetch` asks for memory a loop reads later.
 
 The cache. numba compiles a global that a kernel reads (an offset such as
 ``uuv_env.observations``' own-block layout, a constant of ``uuv_env.channel``) into the machine
@@ -27,13 +27,15 @@ import types
 
 import numba
 import numpy as np
-from numba.core import caching
+from llvmlite import ir
+from numba.core import caching, cgutils
+from numba.core import types as nbtypes
 from numba.core.dispatcher import Dispatcher
 from numba.extending import intrinsic
 
 from . import cache_dir
 
-__all__ = ["jit", "inline", "fma", "KernelCache", "fingerprint"]
+__all__ = ["jit", "inline", "fma", "prefetch", "KernelCache", "fingerprint"]
 
 _OPTIONS = dict(fastmath=False, parallel=False, nogil=True)
 
@@ -151,5 +153,31 @@ def fma(typingctx, a, b, c):
 
     def codegen(context, builder, signature, args):
         return builder.fma(*args)
+
+    return sig, codegen
+
+
+@intrinsic
+def prefetch(typingctx, arr, index):
+    """A hint to the processor to fetch the cache line of ``arr[index]`` now (``index``: a tuple,
+    one integer per dimension; LLVM's ``llvm.prefetch``: for a read, kept in every cache level).
+    It reads and writes no value, so it changes no result, only when the memory arrives."""
+    if not isinstance(arr, nbtypes.Array) or not isinstance(index, nbtypes.UniTuple) \
+            or index.count != arr.ndim or not isinstance(index.dtype, nbtypes.Integer):
+        return None
+    sig = nbtypes.void(arr, index)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        at = [context.cast(builder, v, idxty.dtype, nbtypes.intp)
+              for v in cgutils.unpack_tuple(builder, args[1], idxty.count)]
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, at, wraparound=False)
+        i8p, i32 = ir.IntType(8).as_pointer(), ir.IntType(32)
+        kind = ir.FunctionType(ir.VoidType(), [i8p, i32, i32, i32])
+        fn = cgutils.get_or_insert_function(builder.module, kind, "llvm.prefetch.p0i8")
+        read, keep, data = (ir.Constant(i32, v) for v in (0, 3, 1))  # read, every level, data cache
+        builder.call(fn, [builder.bitcast(ptr, i8p), read, keep, data])
+        return context.get_dummy_value()
 
     return sig, codegen

@@ -17,7 +17,7 @@ from ..navigation import _PURPOSE_DRIFT, _PURPOSE_RANGING
 from ._jit import inline, jit
 from .channel import _GOLDEN, _mix
 
-__all__ = ["normal_pair", "ranging_draw", "drift_step"]
+__all__ = ["normal_pair", "ranging_draw", "ranging_draws", "drift_step"]
 
 _SCALE = 1.0 / 4294967296.0
 _LOW32 = np.uint64(0xFFFFFFFF)
@@ -46,6 +46,29 @@ def ranging_draw(key, episode, sent, position, sigma):
     in episode ``episode``, standard deviation ``sigma`` (m)."""
     z1, z2 = normal_pair(key, episode, sent, _PURPOSE_RANGING, position)
     return np.float32(sigma * z1), np.float32(sigma * z2)
+
+
+@inline
+def ranging_draws(b, i, count, senders, held, comm_key, episode, sigma, cache_h, cache_v, use_cache, out):
+    """The ranging errors of receiver ``i``'s neighbour blocks ``q < count`` (sender
+    ``senders[q]``) of environment ``b`` into ``out`` (k, 2) float32, by :func:`ranging_draw`,
+    in a loop of their own (few values are live across its C library calls there, so few are
+    saved and restored around them; the values are the same); with ``use_cache`` a
+    block whose held message is the one ``cache_h`` (B, N, N-1) records is read back from
+    ``cache_v`` (B, N, N-1, 2), and a new draw is recorded there."""
+    n = held.shape[1]
+    for q in range(count):
+        j = senders[q]
+        h = np.int64(held[b, i, j])
+        blk = j if j < i else j - 1
+        if use_cache and cache_h[b, i, blk] == h:  # drawn before: read back
+            out[q, 0], out[q, 1] = cache_v[b, i, blk, 0], cache_v[b, i, blk, 1]
+        else:
+            zx, zy = ranging_draw(comm_key[b], episode[b], h, i * (n - 1) + blk, sigma)
+            out[q, 0], out[q, 1] = zx, zy
+            if use_cache:
+                cache_h[b, i, blk] = h
+                cache_v[b, i, blk, 0], cache_v[b, i, blk, 1] = zx, zy
 
 
 @jit

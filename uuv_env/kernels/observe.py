@@ -12,9 +12,13 @@ the reference bank by :mod:`uuv_env.kernels.plan_bank`, or from a fixed referenc
 to the published bounds. It performs the numpy path's float32 and float64 operations in the
 same order, with numpy's complex-multiply rounding found by :mod:`uuv_env.kernels.probe`, so
 the observations are bit-identical to the numpy path's.
-The ranging noise is drawn in the loop (:mod:`uuv_env.kernels.noise`) where numpy's ``log1p``
-is the C library's, else by :func:`uuv_env.navigation.ranging_noise` (numpy) for every pair and
-added in the loop. With a sonar the obstacle blocks are read from its memory in the loop;
+The ranging noise is drawn in the loop (:mod:`uuv_env.kernels.noise`, each receiver's blocks
+before its neighbour loop) where numpy's ``log1p`` is the C library's, else by
+:func:`uuv_env.navigation.ranging_noise` (numpy) for every pair and added in the loop. A
+leader's broadcast plan is evaluated once per environment and send step
+(:func:`uuv_env.kernels.plan_bank.broadcast_kept`), and each neighbour block prefetches the
+next environment's held message there (:func:`uuv_env.kernels._jit.prefetch`; neither changes
+a value). With a sonar the obstacle blocks are read from its memory in the loop;
 the memory itself is updated by :meth:`uuv_env.sonar.Sonar.update` (numpy) before ``build``.
 """
 
@@ -29,14 +33,14 @@ from ..comms import offdiag
 from ..manoeuvres import ReferenceBank
 from ..observations import ObservationBuilder
 from ._complex import cmul
-from ._jit import inline, jit
+from ._jit import inline, jit, prefetch
 from .observe_layout import (_AGE, _BODY_VELOCITY, _FROM_MESSAGE, _HEADING, _LINK, _MSG_FLOATS,
                              _MSG_ROTATED_START, _MSG_ROTATED_STOP, _MSG_VX, _MSG_VY, _MSG_X, _MSG_Y,
                              _OB_POSITION, _OB_PRESENT, _OB_RADIUS, _OB_SIZE, _PINNED, _SLOT_ACCELERATION,
                              _SLOT_ERROR, _SLOT_ERROR_RATE, _SLOT_VELOCITY, KernelFlags, KernelOffsets,
                              kernel_offsets)
-from .noise import ranging_draw
-from .plan_bank import broadcast_at, known_plan
+from .noise import ranging_draws
+from .plan_bank import broadcast_kept, known_plan
 
 __all__ = ["KernelObservations", "KernelOffsets", "kernel_offsets", "supports"]
 
@@ -196,7 +200,10 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
     flat = obs.reshape(-1)
     msg = np.empty(m2, np.float32)
     pf = np.zeros(6)
+    drawn = np.empty((max(k, 1), 2), np.float32)
+    kept_h, kept = np.empty(ring, np.int64), np.empty((ring, 6))  # broadcast_kept's plans
     for b in range(nbv):
+        kept_h[:] = _NO_DRAW  # no plan kept for this environment yet
         if use_cache and (cache_key[b] != comm_key[b] or cache_ep[b] != episode[b]):
             cache_h[b] = _NO_DRAW  # another episode: nothing drawn for it yet
             cache_key[b], cache_ep[b] = comm_key[b], episode[b]
@@ -212,6 +219,9 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                 for q in range(k):
                     senders[q] = q if q < i else q + 1
             base = (b * n + i) * width
+            if ranging and draw:  # the draws of every block first (uuv_env/kernels/noise.py)
+                ranging_draws(b, i, count, senders, held, comm_key, episode, sigma, cache_h, cache_v,
+                              use_cache, drawn)
             for q in range(k):
                 at = nb_start + q * nb_size
                 if q >= count:
@@ -220,6 +230,13 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     continue
                 j = senders[q]
                 h = np.int64(held[b, i, j])
+                if b + 1 < nbv:  # ask early for the next environment's message (and plan) there
+                    h1 = np.int64(held[b + 1, i, j])
+                    prefetch(hist, (b + 1, h1 & mask, j, 0))
+                    prefetch(hist, (b + 1, h1 & mask, j, m2 - 1))
+                    if bank and pinning[j] > 0:
+                        prefetch(table, (b + 1, min(max(h1, 0), steps), 0))
+                        prefetch(table, (b + 1, min(max(h1, 0), steps) + 1, 4))
                 if h <= np.int64(step[b]) - ring:
                     for f in range(m2):
                         msg[f] = stale[b, i, j, f]
@@ -239,17 +256,12 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     msg[_MSG_Y] -= y32
                 msg[_MSG_VX] -= vx32
                 msg[_MSG_VY] -= vy32
-                if ranging:
+                if ranging and draw:
+                    nx, ny = drawn[q, 0], drawn[q, 1]
+                elif ranging:
                     blk = j if j < i else j - 1
-                    if draw and use_cache and cache_h[b, i, blk] == h:  # drawn before: read back
-                        nx, ny = cache_v[b, i, blk, 0], cache_v[b, i, blk, 1]
-                    elif draw:  # the numpy function's draw, in the kernel (uuv_env/kernels/noise.py)
-                        nx, ny = ranging_draw(comm_key[b], episode[b], h, i * (n - 1) + blk, sigma)
-                        if use_cache:
-                            cache_h[b, i, blk] = h
-                            cache_v[b, i, blk, 0], cache_v[b, i, blk, 1] = nx, ny
-                    else:
-                        nx, ny = noise_x[b, i, blk], noise_y[b, i, blk]
+                    nx, ny = noise_x[b, i, blk], noise_y[b, i, blk]
+                if ranging:
                     msg[_MSG_X] += nx
                     msg[_MSG_Y] += ny
                 if body:
@@ -283,7 +295,7 @@ def _build(obs, kin, own_ex, own_ey, svel, sacc, drift, pinning, held, hist, sta
                     if not bank:
                         pf[:] = plan_fields[b, i, q, :]
                     elif pinning[j] > 0:
-                        broadcast_at(table, b, h, period, steps, pf)
+                        broadcast_kept(table, b, h, period, steps, kept_h, kept, pf)
                     else:
                         pf[:] = 0.0
                     hre, him = pf[0], pf[1]

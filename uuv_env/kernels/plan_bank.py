@@ -21,7 +21,7 @@ from ..manoeuvres import ReferenceBank
 from ..reference import ReferenceSample
 from ._jit import inline, jit
 
-__all__ = ["known_plan", "broadcast_at", "sample_at", "bank_now"]
+__all__ = ["known_plan", "broadcast_at", "broadcast_kept", "sample_at", "bank_now"]
 
 
 @inline
@@ -59,6 +59,23 @@ def broadcast_at(table, b, h, period, steps, out):
     out[0], out[1] = c, s
     out[2] = math.hypot(u * c, u * s)
     out[3], out[4], out[5] = w, du, 1.0
+
+
+@inline
+def broadcast_kept(table, b, h, period, steps, kept_h, kept, out):
+    """:func:`broadcast_at` into ``out``, each send step evaluated once per environment: the
+    plan depends on ``b`` and ``h`` alone, so the receivers of one environment share it.
+    ``kept_h`` (H,) holds the send step whose plan ``kept`` (H, 6) holds, slot ``h & (H - 1)``
+    (H a power of two; the caller clears ``kept_h`` to a step no message has for each ``b``)."""
+    slot = h & (kept_h.shape[0] - 1)
+    if kept_h[slot] != h:
+        broadcast_at(table, b, h, period, steps, out)
+        kept_h[slot] = h
+        for f in range(6):
+            kept[slot, f] = out[f]
+    else:
+        for f in range(6):
+            out[f] = kept[slot, f]
 
 
 @jit
