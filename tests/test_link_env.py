@@ -376,3 +376,19 @@ def test_periodic_broadcast_without_random_draws_delivers_every_period(delay):
         held.append(core.channel.held[0, 1, 0])  # send step of vehicle 0's message at vehicle 1
     sent = np.unique(np.array(held)[np.array(held) >= 0])
     assert sent.size >= 4 and np.all(sent % 5 == 0)  # only messages of the 0.5 s period
+
+
+def test_packet_loss_without_the_iid_model_warns_by_name():
+    """Catches an i.i.d. loss rate that is silently ignored: with the modem's loss models the
+    losses come from the link budget, and a grid cell asking for 30 % loss would otherwise
+    repeat the loss-free one under another label."""
+    import warnings
+
+    from uuv_env.env import make_config
+
+    with pytest.warns(UserWarning, match=r"packet_loss=0\.3 has no effect with loss_model='physical'"):
+        make_config("obstacle-real-v2", packet_loss=0.3)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        make_config("obstacle-real-v2")  # its own loss model, no i.i.d. rate: silent
+        make_config("keep-v2", packet_loss=0.3)  # the i.i.d. model uses it: silent

@@ -43,6 +43,7 @@ draw independently of each other and of the batch size.
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import replace
 from functools import partial
 from typing import Any
@@ -122,6 +123,11 @@ def validate_link(cfg, bad: Callable[[str, Any, str], ValueError]) -> None:
     if cfg.loss_model != "iid" and cfg.modem is None:
         raise bad("loss_model", cfg.loss_model, f"'iid' without a modem (modem=None); one of "
                   f"{sorted(acoustics.MODEM_PRESETS)} is needed for the {cfg.loss_model} model")
+    if cfg.loss_model != "iid" and isinstance(cfg.packet_loss, (int, float)) and cfg.packet_loss > 0:
+        warnings.warn(f"EnvConfig.packet_loss={cfg.packet_loss!r} has no effect with "
+                      f"loss_model={cfg.loss_model!r}: the losses come from the modem's "
+                      f"{'SNR chain' if cfg.loss_model == 'physical' else 'calibrated logistic'}; "
+                      "packet_loss is the probability of the 'iid' model only", UserWarning, stacklevel=4)
     if cfg.medium_access != "broadcast" and cfg.modem is None:
         raise bad("medium_access", cfg.medium_access, "'broadcast' without a modem (the slots "
                   f"need a packet duration: set modem to one of {sorted(acoustics.MODEM_PRESETS)})")
