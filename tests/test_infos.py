@@ -123,3 +123,46 @@ def test_demo_prints_no_sentinel_as_a_reform_time(tmp_path, capsys):
     out = capsys.readouterr().out
     line = next(ln for ln in out.splitlines() if ln.strip().startswith("reform_time"))
     assert "not formed" in line and "-1.000" not in out
+
+
+def _reference_rows(core, b, final, terms, truncated, reason):
+    """The per-vehicle info dicts written out plainly from their definition (the contract
+    ``Core.episode_info`` must keep value for value and key for key)."""
+    from uuv_env.planning import formation_error_free
+
+    st = core.state
+    team = st.metrics.summary(b, missing=UNSET)
+    team["time"] = float(core.time()[b])
+    names = core.reward_term_names()
+    per_term = ({f"reward_{k}": [0.0] * core.n for k in names} if terms is None
+                else {f"reward_{k}": terms[k][b].tolist() for k in names})
+    team["TimeLimit.truncated"] = bool(truncated)
+    team["reason"] = reason_code(reason)
+    team["episode_end"] = bool(final)
+    pos = st.phys[:2, b].T
+    team["formation_error_free"] = float(formation_error_free(pos, core.task)) if final else UNSET
+    err = pos - core.slots_world()[b]
+    slot_error = np.hypot(err[:, 0], err[:, 1]).tolist()
+    path, group = st.metrics.path[b].tolist(), st.group[b].tolist()
+    return [{**team, "slot_error": slot_error[i], "path_length": path[i], "group": int(group[i]),
+             **{k: float(v[i]) for k, v in per_term.items()}} for i in range(core.n)]
+
+
+@pytest.mark.parametrize("scenario", ["keep-v2", "obstacle-v1", "reform-v0"])
+def test_episode_info_rows_are_their_definition_bit_for_bit(scenario):
+    """Catches a faster ``Core.episode_info`` that changes a value, a type or the key order
+    (its slot errors come from environment b's slots alone, the reference from slots_world())."""
+    from uuv_env.core import Core
+    from uuv_env.env import make_config
+
+    core = Core(make_config(scenario), 3)
+    core.reset([5, 6, 7])
+    rng = np.random.default_rng(0)
+    for k in range(40):
+        res = core.step(rng.uniform(-1, 1, (3, core.n, 2)))
+        for b in range(3):
+            args = (b, k % 7 == 0, res.terms if k % 2 else None, k % 5 == 0, "")
+            got, want = core.episode_info(*args), _reference_rows(core, *args)
+            assert [list(r) for r in got] == [list(r) for r in want]
+            assert [[(type(v), v) for v in r.values()] for r in got] == \
+                [[(type(v), v) for v in r.values()] for r in want]

@@ -272,7 +272,12 @@ def test_killed_and_resumed_training_repeats_the_uninterrupted_run_exactly(tmp_p
         sig = (signal.SIGKILL, signal.SIGINT)[done % 2]
         proc.send_signal(sig)
         _, err = proc.communicate(timeout=120)
-        assert proc.returncode in (-9, 130, 0), err.decode()[-2000:]
+        # -2 (SIGINT's default action) only once the run is complete: a SIGINT that lands while
+        # the interpreter is already exiting, after the final files (Python restores the default
+        # action while it finalises), ends the process without a word
+        finished = (out / "manifest.json").is_file()
+        assert proc.returncode in (-9, 130, 0) or (proc.returncode == -2 and finished), \
+            (proc.returncode, err.decode()[-2000:])
         done += 1
         if (out / "manifest.json").is_file():
             break

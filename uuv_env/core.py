@@ -421,12 +421,26 @@ class Core:
         team["episode_end"] = bool(final)
         pos = st.phys[:2, b].T
         team["formation_error_free"] = float(formation_error_free(pos, self.task)) if final else UNSET
-        err = pos - self.slots_world()[b]
-        slot_error = np.hypot(err[:, 0], err[:, 1]).tolist()
+        kin = self._kin
+        if kin is None or kin.num_envs != self.num_envs:
+            err = pos - self.slots_world()[b]
+            ex, ey = err[:, 0], err[:, 1]
+        else:  # the slots of environment b alone, element for element as slots_world() gives them
+            ex, ey = pos[:, 0] - (kin.x[b] - kin.ex[b]), pos[:, 1] - (kin.y[b] - kin.ey[b])
+        slot_error = np.hypot(ex, ey).tolist()
         path = st.metrics.path[b].tolist()
         group = st.group[b].tolist()
-        return [{**team, "slot_error": slot_error[i], "path_length": path[i], "group": int(group[i]),
-                 **{k: float(v[i]) for k, v in per_term.items()}} for i in range(self.n)]
+        columns = list(per_term.items())
+        rows = []
+        for i in range(self.n):  # one dict per vehicle, keys in the order of uuv_env.infos
+            row = team.copy()
+            row["slot_error"] = slot_error[i]
+            row["path_length"] = path[i]
+            row["group"] = int(group[i])
+            for key, column in columns:
+                row[key] = float(column[i])
+            rows.append(row)
+        return rows
 
     def render_view(self, b: int = 0, trails: np.ndarray | None = None) -> RenderView:
         """Snapshot (:class:`uuv_env.render.RenderView`) of environment ``b`` for the renderer;
