@@ -24,8 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -34,6 +32,7 @@ import numpy as np
 
 from uuv_env.env import make_config
 
+from baselines.experiments.cells import run_cells, run_meta
 from baselines.scripted.consensus import ConsensusPolicy, constant_delay_for, effective_delay
 from baselines.scripted.registry import make_policy
 from baselines.scripted.base import run_batched
@@ -136,18 +135,11 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     seeds = list(range(args.seeds))
     grid = [(sc, f, lo) for sc in args.scenarios for f in args.factors for lo in args.losses]
-    rows, t0 = [], time.perf_counter()
-    for k, (sc, f, lo) in enumerate(grid, 1):
-        rows.append(cell(sc, f, lo, seeds))
-        r = rows[-1]
-        print(f"[{k}/{len(grid)}] {sc} x{f} loss {lo}: error {r['error_mean']:.3f} m, formed "
-              f"{r['formed']:.1f}, collisions {r['collisions']:.1f} ({time.perf_counter() - t0:.0f} s)",
-              flush=True)
+    rows, wall = run_cells(grid, lambda sc, f, lo: cell(sc, f, lo, seeds), lambda e, r: (
+        f"{e[0]} x{e[1]} loss {e[2]}: error {r['error_mean']:.3f} m, formed {r['formed']:.1f}, "
+        f"collisions {r['collisions']:.1f}"))
     args.out.mkdir(parents=True, exist_ok=True)
-    meta = dict(command="python -m baselines.experiments.evaluate_information " + " ".join(argv or []),
-                machine=dict(platform=platform.platform(), processor=platform.processor(),
-                             python=platform.python_version()),
-                wall_time=time.perf_counter() - t0)
+    meta = run_meta("baselines.experiments.evaluate_information", argv, wall)
     (args.out / "eval_information.json").write_text(json.dumps(dict(meta=meta, rows=rows), indent=1))
     (args.out / "eval_information.md").write_text(markdown(rows))
     plot(rows, args.out / "eval_information.png")

@@ -17,9 +17,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
-import sys
-import time
 import warnings
 from pathlib import Path
 from typing import Any
@@ -29,6 +26,7 @@ import numpy as np
 from uuv_env.env import make_config
 
 from baselines.evaluation.stats import mean_ci95
+from baselines.experiments.cells import run_cells, run_meta
 from baselines.scripted.base import run_batched
 from baselines.scripted.registry import make_policy
 
@@ -96,18 +94,10 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"--gains {bad}: expected finite gains >= 0 (m/s per rad/s)")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
     grid = [(sc, g, d) for sc in args.scenarios for g in args.gains for d in args.delays]
-    rows, t0 = [], time.perf_counter()
-    for k, (sc, g, d) in enumerate(grid, 1):
-        rows.append(cell(sc, g, d, seeds))
-        r = rows[-1]
-        print(f"[{k}/{len(grid)}] {sc} k={g:g} delay {d:g} s: error {r['error_mean']:.3f} m, formed "
-              f"{r['formed']:.2f} ({time.perf_counter() - t0:.0f} s)", flush=True)
+    rows, wall = run_cells(grid, lambda sc, g, d: cell(sc, g, d, seeds), lambda e, r: (
+        f"{e[0]} k={e[1]:g} delay {e[2]:g} s: error {r['error_mean']:.3f} m, formed {r['formed']:.2f}"))
     args.out.mkdir(parents=True, exist_ok=True)
-    meta = dict(command="python -m baselines.experiments.yaw_damping "
-                + " ".join(sys.argv[1:] if argv is None else argv),
-                seeds=seeds, machine=dict(platform=platform.platform(), processor=platform.processor(),
-                                          python=platform.python_version()),
-                wall_time=time.perf_counter() - t0)
+    meta = run_meta("baselines.experiments.yaw_damping", argv, wall, seeds=seeds)
     (args.out / "yaw_damping.json").write_text(json.dumps(dict(meta=meta, rows=rows), indent=1))
     (args.out / "yaw_damping.md").write_text(markdown(rows))
     print(markdown(rows))
