@@ -52,3 +52,20 @@ def test_distances_and_immutability(rng):
     np.testing.assert_allclose(d[1, 0, 2], np.hypot(k.x[1, 0] - k.x[1, 2], k.y[1, 0] - k.y[1, 2]))
     with pytest.raises(dataclasses.FrozenInstanceError):
         k.x = k.y
+
+
+def test_slots_of_one_environment_are_that_row_of_all_slots():
+    """Catches ``Kinematics.slots(b)`` / ``Core.slots_world(b)`` (the info dicts' slot errors)
+    drifting from the batch form, bit for bit, before and after the first step."""
+    from uuv_env.core import Core
+    from uuv_env.env import make_config
+
+    core = Core(make_config("keep-v2"), 3)
+    core.reset([1, 2, 3])
+    for _ in range(2):
+        for b in range(3):
+            np.testing.assert_array_equal(core.slots_world(b), core.slots_world()[b])
+        core.step(np.zeros((3, core.n, 2)))
+    kin = core.last_kinematics
+    for b in range(3):
+        np.testing.assert_array_equal(kin.slots(b), kin.slots()[b])

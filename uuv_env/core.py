@@ -381,12 +381,14 @@ class Core:
         lim = self.config.obs_position_limit
         return np.clip(out, -lim, lim)
 
-    def slots_world(self) -> np.ndarray:
-        """Target slot of every vehicle (B, N, 2) in the world frame, now."""
+    def slots_world(self, b: int | None = None) -> np.ndarray:
+        """Target slot of every vehicle (B, N, 2) in the world frame, now; of environment ``b``
+        alone (N, 2) when given (the same numbers as ``slots_world()[b]``)."""
         kin = self._kin
         if kin is None or kin.num_envs != self.num_envs:
-            return self.references(self.time()).slots(self.state.delta)[0]
-        return kin.slots()
+            slots = self.references(self.time()).slots(self.state.delta)[0]
+            return slots if b is None else slots[b]
+        return kin.slots(b)
 
     @property
     def last_kinematics(self) -> Kinematics | None:
@@ -421,13 +423,8 @@ class Core:
         team["episode_end"] = bool(final)
         pos = st.phys[:2, b].T
         team["formation_error_free"] = float(formation_error_free(pos, self.task)) if final else UNSET
-        kin = self._kin
-        if kin is None or kin.num_envs != self.num_envs:
-            err = pos - self.slots_world()[b]
-            ex, ey = err[:, 0], err[:, 1]
-        else:  # the slots of environment b alone, element for element as slots_world() gives them
-            ex, ey = pos[:, 0] - (kin.x[b] - kin.ex[b]), pos[:, 1] - (kin.y[b] - kin.ey[b])
-        slot_error = np.hypot(ex, ey).tolist()
+        err = pos - self.slots_world(b)
+        slot_error = np.hypot(err[:, 0], err[:, 1]).tolist()
         path = st.metrics.path[b].tolist()
         group = st.group[b].tolist()
         columns = list(per_term.items())
@@ -450,7 +447,7 @@ class Core:
         st, t = self.state, self.time()
         return RenderView(
             positions=st.phys[:2, b].T.copy(), headings=st.phys[2, b].copy(),
-            slots=self.slots_world()[b], trails=trails, obstacles=self.obstacles,
+            slots=self.slots_world(b), trails=trails, obstacles=self.obstacles,
             known=self.known()[b, :, :, :2].astype(np.float64), known_of=self.leader,
             group=st.group[b].copy(), reference=self.references(t).position[b],
             time=float(t[b]), formation_error=float(st.metrics.error[b]),

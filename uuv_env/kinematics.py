@@ -73,9 +73,15 @@ class Kinematics:
         """B."""
         return self.x.shape[0]
 
-    def slots(self) -> np.ndarray:
-        """Target slot of every vehicle (B, N, 2), world frame: position minus slot error."""
-        return np.stack([self.x - self.ex, self.y - self.ey], -1)
+    def slots(self, b: int | None = None) -> np.ndarray:
+        """Target slot of every vehicle (B, N, 2), world frame: position minus slot error; of
+        environment ``b`` alone (N, 2) when given (the same numbers as ``slots()[b]``)."""
+        if b is None:
+            return np.stack([self.x - self.ex, self.y - self.ey], -1)
+        out = np.empty((self.x.shape[1], 2), np.result_type(self.x, self.ex))  # np.stack costs more at N
+        np.subtract(self.x[b], self.ex[b], out=out[:, 0])
+        np.subtract(self.y[b], self.ey[b], out=out[:, 1])
+        return out
 
     def distances(self) -> np.ndarray:
         """Vehicle-vehicle distances (B, N, N)."""
